@@ -1,0 +1,62 @@
+# mp2sim — one plain Makefile.
+# libmp2.a is built once from sim/ and render/ (every .c but main.c) and linked by every
+# binary and every test.  Objects live in $(BUILD), binaries in $(BIN).
+
+CC      ?= cc
+BUILD   ?= build
+BIN     ?= bin
+OPT     ?= -O2 -g
+SAN     ?=
+WARN    := -Wall -Wextra -Wshadow -Wconversion -Wmissing-prototypes -Wstrict-prototypes
+CFLAGS  := -std=c11 $(OPT) $(SAN) $(WARN) -D_POSIX_C_SOURCE=200809L -Iinclude -MMD -MP \
+           $(shell pkg-config --cflags libpng 2>/dev/null)
+LDLIBS  := $(shell pkg-config --libs libpng 2>/dev/null || echo -lpng) -lz -lm
+TESTLIBS := -lcmocka
+
+LIB_SRC  := $(filter-out %/main.c,$(wildcard sim/*.c render/*.c))
+LIB_OBJ  := $(LIB_SRC:%.c=$(BUILD)/%.o)
+LIB      := $(BUILD)/libmp2.a
+
+PROGS    := $(BIN)/mp2sim $(BIN)/pwarp $(BIN)/tinspect
+TEST_SRC := $(wildcard tests/test_*.c)
+TESTS    := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
+
+.PHONY: all test asan clean run bench data traces fuzz isadoc
+all: $(PROGS)
+
+$(BUILD)/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -c -o $@ $<
+
+$(LIB): $(LIB_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+
+$(BIN)/mp2sim: $(BUILD)/sim/main.o $(LIB)
+	@mkdir -p $(BIN)
+	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS)
+
+$(BIN)/pwarp: $(BUILD)/render/main.o $(LIB)
+	@mkdir -p $(BIN)
+	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS)
+
+$(BIN)/tinspect: $(BUILD)/tools/tinspect.o $(LIB)
+	@mkdir -p $(BIN)
+	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS)
+
+$(BUILD)/tests/%: $(BUILD)/tests/%.o $(LIB)
+	$(CC) $(CFLAGS) -o $@ $^ $(TESTLIBS) $(LDLIBS)
+
+# Every test binary runs from the repository root (tests read traces/ and tests/data/);
+# cmocka prints its summary for each.  The end-to-end script runs the binaries.
+test: $(PROGS) $(TESTS)
+	@BIN=$(BIN) tools/run-tests.sh $(TESTS)
+
+asan:
+	$(MAKE) BUILD=build-asan BIN=build-asan/bin OPT="-O1 -g -fno-omit-frame-pointer" \
+	        SAN="-fsanitize=address,undefined -fno-sanitize-recover=undefined" test
+
+clean:
+	rm -rf build build-asan bin
+
+-include $(shell find $(BUILD) -name '*.d' 2>/dev/null)
