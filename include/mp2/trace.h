@@ -1,0 +1,138 @@
+/* trace.h — trace files: NAME.trace (text SIMD program with directives) and NAME.pmem (binary
+ * initial PE memory).  Parse, validate, write.  DESIGN.md §5 and README "Trace format".
+ *
+ * Every parse error is reported as one line "prog: file:line:col: what" through mp2_error and
+ * the function returns -1; binaries then exit with MP2_EXIT_INPUT (2). */
+#ifndef MP2_TRACE_H
+#define MP2_TRACE_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include "mp2/isa.h"
+
+enum { MP2_TRACE_VERSION = 1, MP2_PMEM_VERSION = 1 };
+
+/* A label: a name for a code address (pc == n_insns is allowed: the end). */
+typedef struct mp2_label {
+    char *name;
+    uint32_t pc;
+    uint32_t line;  /* source line where it was defined */
+} mp2_label;
+
+/* A .meta key=value pair, in file order. */
+typedef struct mp2_kv {
+    char *key;
+    char *value;
+} mp2_kv;
+
+/* .pmem file=F pes=P bytes=B crc32=C — the initial PE memory image. */
+typedef struct mp2_pmem_ref {
+    int present;
+    char *file;      /* as written: relative to the trace file's folder unless absolute */
+    uint32_t pes;    /* PE count of the image */
+    uint32_t bytes;  /* bytes per PE of the image */
+    uint32_t crc32;  /* CRC-32 of the uncompressed PE-major data */
+    uint32_t line;   /* source line of the directive, for messages */
+} mp2_pmem_ref;
+
+/* Element type of a frame buffer in PE memory. */
+typedef enum mp2_pixtype { PIX_U8, PIX_F32 } mp2_pixtype;
+
+/* .output width=W height=H addr=A type=u8|f32 tile=TWxTH
+ * Pixel (x, y) lives on the PE at column x / TW, row y / TH, at byte address
+ * A + ((y % TH) * TW + (x % TW)) * sizeof(type).  f32 pixels are written as
+ * round(255 * clamp(v, 0, 1)). */
+typedef struct mp2_output {
+    int present;
+    uint32_t width, height;
+    uint32_t addr;
+    mp2_pixtype type;
+    uint32_t tile_w, tile_h;
+    uint32_t line;
+} mp2_output;
+
+/* A whole trace program. */
+typedef struct mp2_program {
+    char *path;            /* file name used in messages */
+    uint32_t version;      /* from ".mp2trace N" */
+    mp2_insn *code;        /* instructions, pc = index */
+    uint32_t *line;        /* source line of each instruction */
+    char **comment;        /* trailing "; ..." text of each instruction (without ';'), or NULL */
+    size_t n, cap;
+    mp2_label *labels;     /* in definition order */
+    size_t nlabels;
+    char **names;          /* region names; an n operand's imm indexes this */
+    size_t nnames;
+    uint32_t machine_pes;  /* .machine pes=P (0 = any) */
+    uint32_t machine_pmem; /* .machine pmem=B: bytes of PMEM per PE required (0 = any) */
+    uint32_t machine_line;
+    mp2_pmem_ref pmem;
+    mp2_output output;
+    mp2_kv *meta;          /* .meta pairs in file order */
+    size_t nmeta;
+} mp2_program;
+
+/* The initial (or final) memory of every PE, PE-major: PE p's bytes at data[p * bytes]. */
+typedef struct mp2_pmem_image {
+    uint32_t pes;
+    uint32_t bytes;        /* bytes per PE */
+    uint8_t *data;         /* pes * bytes */
+    uint32_t *regs;        /* optional: 64 registers per PE, PE-major (dump files), or NULL */
+    uint32_t *acu_regs;    /* optional: the 64 ACU registers (dump files), or NULL */
+} mp2_pmem_image;
+
+/* .pmem file layout (little-endian):
+ *   0  char[8]  magic "MP2PMEM\0"
+ *   8  u32      version (1)
+ *  12  u32      PE count
+ *  16  u32      bytes per PE
+ *  20  u32      flags: bit 0 = payload is zlib-compressed, bit 1 = registers follow the memory
+ *  24  u64      payload size in bytes (as stored)
+ *  32  u32      CRC-32 of the uncompressed payload
+ *  36  u32      CRC-32 of bytes 0..35 (header check)
+ *  40  payload: PE-major memory, pes * bytes; then, with bit 1, 64 u32 registers per PE
+ *      PE-major and 64 u32 ACU registers. */
+enum { MP2_PMEM_HEADER = 40, MP2_PMEM_F_ZLIB = 1, MP2_PMEM_F_REGS = 2 };
+
+/* ---- building a program in memory (the assembler, the renderer's emitter) ---- */
+void trace_init(mp2_program *p, const char *path);
+void trace_free(mp2_program *p);
+/* Append an instruction; comment may be NULL.  Returns its pc. */
+uint32_t trace_append(mp2_program *p, const mp2_insn *in, uint32_t line, const char *comment);
+/* Intern a region name, returning its index. */
+uint32_t trace_intern_name(mp2_program *p, const char *name);
+/* Define a label at pc; -1 (with message) if it already exists. */
+int trace_add_label(mp2_program *p, const char *name, uint32_t pc, uint32_t line);
+int trace_find_label(const mp2_program *p, const char *name); /* index or -1 */
+/* First label at pc, or NULL. */
+const char *trace_label_at(const mp2_program *p, uint32_t pc);
+void trace_add_meta(mp2_program *p, const char *key, const char *value);
+const char *trace_meta(const mp2_program *p, const char *key); /* NULL if absent */
+
+/* ---- text form ---- */
+/* Parse a whole trace from text (path is used in messages only).  0 or -1. */
+int trace_parse(mp2_program *p, const char *path, const char *text, size_t len);
+/* Read and parse a file. */
+int trace_load(mp2_program *p, const char *path);
+/* Write the canonical text form (labels, instructions, comments, directives). */
+int trace_write(const mp2_program *p, FILE *fp);
+/* Write to a file atomically. */
+int trace_save(const mp2_program *p, const char *path);
+
+/* ---- .pmem images ---- */
+/* Load the image a program's .pmem directive names (resolved against the trace's folder) and
+ * check it against the directive's PE count, size and CRC.  0 or -1. */
+int trace_load_pmem(const mp2_program *p, mp2_pmem_image *img);
+int pmem_read(const char *path, mp2_pmem_image *img);
+/* Write an image atomically; compress selects zlib.  Registers are written if img->regs. */
+int pmem_write(const char *path, const mp2_pmem_image *img, int compress);
+void pmem_free(mp2_pmem_image *img);
+/* CRC-32 of an image's memory (what the .pmem directive records). */
+uint32_t pmem_crc(const mp2_pmem_image *img);
+
+/* Resolve a file named in a trace against the trace's folder (malloc'd). */
+char *trace_resolve(const mp2_program *p, const char *file);
+
+#endif
