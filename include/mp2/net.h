@@ -1,0 +1,63 @@
+/* net.h — the MP-2's three networks, as the PE array calls them: the X-net (sim/xnet.c), the
+ * global router (sim/router.c) and the reduction tree (sim/reduce.c).
+ *
+ * Each function is functionally exact over all PEs and returns the cycles the operation
+ * occupies its network.  The PE array passes its register columns (one uint32_t per PE) and
+ * the active mask (active[p] is 1 where PE p's E-bit is set).  Source and destination columns
+ * may be the same register: every function reads all sources before writing. */
+#ifndef MP2_NET_H
+#define MP2_NET_H
+
+#include <stdint.h>
+
+#include "mp2/isa.h"
+#include "mp2/machine.h"
+
+/* Counters the networks add to, per instruction (the profile) and per run. */
+typedef struct mp2_netstats {
+    uint64_t xnet_cycles;       /* cycles spent in X-net transfers */
+    uint64_t xnet_words;        /* words delivered over the X-net */
+    uint64_t router_cycles;     /* cycles spent in router operations */
+    uint64_t router_rounds;     /* router rounds (one connection per port per round) */
+    uint64_t router_conflicts;  /* connections that lost arbitration and retried */
+    uint64_t router_collisions; /* extra senders to one destination register (must be 0 for
+                                   a permutation) */
+    uint64_t router_words;      /* words delivered by the router */
+    uint64_t reduce_cycles;     /* cycles in reductions, global OR and scans */
+} mp2_netstats;
+
+/* Scratch space the networks keep between calls (sized for one machine). */
+typedef struct mp2_net mp2_net;
+mp2_net *net_new(const mp2_machine *m);
+void net_free(mp2_net *n);
+
+/* The PE d steps from p in direction dir on the toroidal grid. */
+uint32_t xnet_neighbor(const mp2_machine *m, uint32_t p, mp2_dir dir, uint32_t d);
+
+/* X-net: for every active PE p, dst[p] = src[neighbor(p, dir, dist)] (pipe mode, or copy mode
+ * if copy); senders need not be active.  Returns cycles. */
+uint64_t xnet_get(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint8_t *active,
+                  mp2_dir dir, uint32_t dist, int copy, mp2_netstats *st);
+
+/* Router send: every active PE p writes val[p] into dstreg[dest[p]] (inactive destinations
+ * receive).  Two senders to one destination: the lower-numbered sender wins, each loser counts
+ * as a collision.  A destination >= pes is a fault: returns -1 and sets *bad_pe to the sender,
+ * writing nothing.  Otherwise returns 0 and sets *cycles. */
+int rtr_send(mp2_net *n, uint32_t *dstreg, const uint32_t *dest, const uint32_t *val,
+             const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, mp2_netstats *st);
+
+/* Router fetch: every active PE p sets dst[p] = srcreg[src[p]].  Same fault rule. */
+int rtr_fetch(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint32_t *srcreg,
+              const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, mp2_netstats *st);
+
+/* Reductions over the active PEs to one ACU value (results for an empty set as in isa.def).
+ * op is one of OP_gor, OP_radd, OP_raddf, OP_rmax, OP_rmaxf, OP_rmin, OP_rminf, OP_count,
+ * OP_first.  Returns the value; *cycles gets the tree latency. */
+uint32_t red_reduce(mp2_net *n, mp2_opcode op, const uint32_t *v, const uint8_t *active,
+                    uint64_t *cycles, mp2_netstats *st);
+
+/* Inclusive prefix sum over active PEs in PE order, written in active PEs only. */
+uint64_t red_scanadd(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint8_t *active,
+                     mp2_netstats *st);
+
+#endif
