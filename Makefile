@@ -40,7 +40,8 @@ $(BIN)/pwarp: $(BUILD)/render/main.o $(LIB)
 	@mkdir -p $(BIN)
 	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS)
 
-$(BIN)/tinspect: $(BUILD)/tools/tinspect.o $(LIB)
+TOOL_OBJ := $(patsubst %.c,$(BUILD)/%.o,$(wildcard tools/*.c))
+$(BIN)/tinspect: $(TOOL_OBJ) $(LIB)
 	@mkdir -p $(BIN)
 	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS)
 
@@ -55,6 +56,14 @@ test: $(PROGS) $(TESTS)
 asan:
 	$(MAKE) BUILD=build-asan BIN=build-asan/bin OPT="-O1 -g -fno-omit-frame-pointer" \
 	        SAN="-fsanitize=address,undefined -fno-sanitize-recover=undefined" test
+
+# Simulator speed on the committed benchmark traces (public tools only: bash, date).
+bench: all
+	@BIN=$(BIN) bash tools/bench.sh
+
+# Real volumes from Debian packages, into data/ (nothing is installed system-wide).
+data:
+	bash tools/fetch-data.sh data
 
 clean:
 	rm -rf build build-asan bin
