@@ -112,10 +112,13 @@ void trace_add_meta(mp2_program *p, const char *key, const char *value);
 const char *trace_meta(const mp2_program *p, const char *key); /* NULL if absent */
 
 /* ---- text form ---- */
-/* Parse a whole trace from text (path is used in messages only).  0 or -1. */
+/* Parse a whole trace from text (path is used in messages only).  p need not be initialised;
+ * on failure it is left empty (freed).  0 or -1. */
 int trace_parse(mp2_program *p, const char *path, const char *text, size_t len);
 /* Read and parse a file. */
 int trace_load(mp2_program *p, const char *path);
+/* Disassemble the instruction at pc, with label and region names. */
+void trace_disasm_insn(const mp2_program *p, uint32_t pc, char *buf, size_t size);
 /* Write the canonical text form (labels, instructions, comments, directives). */
 int trace_write(const mp2_program *p, FILE *fp);
 /* Write to a file atomically. */
