@@ -1,4 +1,4 @@
-/* machine.h — the modelled machine's configuration (sim/configs/*.cfg), parsed by
+/* machine.h — the modelled machine's configuration (the .cfg files in sim/configs), parsed by
  * sim/config.c.  Every number the timing model uses is a field here; the configs give each
  * published figure's source and mark estimates.  Times are in clock cycles. */
 #ifndef MP2_MACHINE_H

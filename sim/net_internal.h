@@ -1,0 +1,28 @@
+/* net_internal.h — the networks' shared scratch state (private to xnet.c, router.c and
+ * reduce.c).  Sized once per machine so no network operation allocates. */
+#ifndef MP2_NET_INTERNAL_H
+#define MP2_NET_INTERNAL_H
+
+#include "mp2/net.h"
+
+struct mp2_net {
+    const mp2_machine *m;
+    uint32_t *tmp;        /* snapshot of a source column */
+    uint32_t *tmp2;       /* second column (router destinations) */
+    uint32_t *mark;       /* router: epoch at which a destination was last written */
+    uint32_t epoch;
+    uint32_t *queue;      /* router: pending requests grouped by source port */
+    uint32_t *qhead, *qlen;  /* per source port: first index into queue, pending count */
+    uint32_t *port_busy;  /* router: round in which a destination port was last claimed */
+    float *fbuf;          /* reductions: f32 tree */
+    uint8_t *fhave;
+};
+
+/* Cycles to move one 32-bit word over a link of the given width. */
+static inline uint32_t word_clocks(uint32_t bits_per_clock)
+{
+    uint32_t b = bits_per_clock ? bits_per_clock : 1;
+    return (32 + b - 1) / b;
+}
+
+#endif

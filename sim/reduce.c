@@ -1,0 +1,142 @@
+/* reduce.c — the reduction network: global OR, sums, max/min, count, first and the parallel
+ * prefix, over the active PEs, as a log-depth tree.
+ *
+ * Timing: cost.reduce + reduce.setup + reduce.step * ceil(log2(pes)) for a reduction;
+ *         cost.scan + reduce.setup + 2 * scan.step * ceil(log2(pes)) for a scan (up and down
+ *         sweeps).
+ * f32 sums are computed as a pairwise tree over PE numbers: leaves are the active PEs in PE
+ * order, inactive PEs are absent (not +0), so the result does not depend on anything but the
+ * active values and their positions. */
+#include <math.h>
+#include <string.h>
+
+#include "mp2/util.h"
+#include "net_internal.h"
+
+static uint32_t log2_ceil(uint32_t v)
+{
+    uint32_t l = 0;
+    while ((1u << l) < v && l < 31)
+        l++;
+    return l;
+}
+
+static float as_f(uint32_t u)
+{
+    float f;
+    memcpy(&f, &u, sizeof f);
+    return f;
+}
+
+static uint32_t as_u(float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, sizeof u);
+    return u;
+}
+
+/* Pairwise f32 sum over positions [0, n): levels combine neighbours 2k and 2k+1. */
+static float tree_sum(mp2_net *nt, const uint32_t *v, const uint8_t *active, uint32_t n)
+{
+    float *b = nt->fbuf;
+    uint8_t *h = nt->fhave;
+    for (uint32_t p = 0; p < n; p++) {
+        h[p] = active[p] ? 1 : 0;
+        b[p] = active[p] ? as_f(v[p]) : 0.0f;
+    }
+    for (uint32_t len = n; len > 1; len = (len + 1) / 2) {
+        for (uint32_t k = 0; 2 * k < len; k++) {
+            uint32_t i = 2 * k, j = 2 * k + 1;
+            if (j < len && h[j]) {
+                b[k] = h[i] ? b[i] + b[j] : b[j];
+                h[k] = 1;
+            } else {
+                b[k] = b[i];
+                h[k] = h[i];
+            }
+        }
+    }
+    return h[0] ? b[0] : 0.0f;
+}
+
+uint32_t red_reduce(mp2_net *n, mp2_opcode op, const uint32_t *v, const uint8_t *active,
+                    uint64_t *cycles, mp2_netstats *st)
+{
+    const mp2_machine *m = n->m;
+    uint32_t pes = m->pes;
+    uint32_t r = 0;
+    switch (op) {
+    case OP_gor:
+        for (uint32_t p = 0; p < pes; p++)
+            if (active[p])
+                r |= v[p];
+        break;
+    case OP_radd:
+        for (uint32_t p = 0; p < pes; p++)
+            if (active[p])
+                r += v[p];
+        break;
+    case OP_raddf:
+        r = as_u(tree_sum(n, v, active, pes));
+        break;
+    case OP_rmax:
+    case OP_rmin: {
+        int32_t best = op == OP_rmax ? INT32_MIN : INT32_MAX;
+        for (uint32_t p = 0; p < pes; p++)
+            if (active[p]) {
+                int32_t x = (int32_t)v[p];
+                if (op == OP_rmax ? x > best : x < best)
+                    best = x;
+            }
+        r = (uint32_t)best;
+        break;
+    }
+    case OP_rmaxf:
+    case OP_rminf: {
+        float best = op == OP_rmaxf ? -INFINITY : INFINITY;
+        for (uint32_t p = 0; p < pes; p++)
+            if (active[p])
+                best = op == OP_rmaxf ? fmaxf(best, as_f(v[p])) : fminf(best, as_f(v[p]));
+        r = as_u(best);
+        break;
+    }
+    case OP_count:
+        for (uint32_t p = 0; p < pes; p++)
+            if (active[p] && v[p])
+                r++;
+        break;
+    case OP_first:
+        for (uint32_t p = 0; p < pes; p++)
+            if (active[p]) {
+                r = v[p];
+                break;
+            }
+        break;
+    default:
+        MP2_ASSERT(!"red_reduce: not a reduction opcode");
+    }
+    uint64_t c = m->cost[CLASS_REDUCE] + m->reduce_setup +
+                 (uint64_t)m->reduce_step * log2_ceil(pes);
+    if (st)
+        st->reduce_cycles += c;
+    *cycles = c;
+    return r;
+}
+
+uint64_t red_scanadd(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint8_t *active,
+                     mp2_netstats *st)
+{
+    const mp2_machine *m = n->m;
+    uint32_t acc = 0;
+    memcpy(n->tmp, src, (size_t)m->pes * sizeof *src);
+    for (uint32_t p = 0; p < m->pes; p++)
+        if (active[p]) {
+            acc += n->tmp[p];
+            dst[p] = acc;
+        }
+    uint64_t c = m->cost[CLASS_SCAN] + m->reduce_setup +
+                 2ull * m->scan_step * log2_ceil(m->pes);
+    if (st)
+        st->reduce_cycles += c;
+    return c;
+}

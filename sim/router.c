@@ -1,0 +1,147 @@
+/* router.c — the global router: a three-stage circuit-switched network with one port per
+ * cluster of PEs (4x4 on the MP-2: 1024 ports at 16K PEs).
+ *
+ * Model, per operation: every active PE has one request (send a word to PE dest, or fetch a
+ * word from PE src).  Requests queue at their cluster's port in PE order.  In each round
+ * every source port with a pending request offers its oldest one; a destination port accepts
+ * at most one connection per round, and among offers to the same destination port the
+ * lowest-numbered source port wins (deterministic arbitration); the others lose (a conflict)
+ * and offer the same request again next round.  A round costs router.setup (opening the
+ * circuit through the stages) plus ceil(32 / router.bits_per_clock) clocks of data.  The
+ * operation costs cost.rsend (or cost.rfetch) plus rounds x that.
+ * The middle stage is not modelled separately (router.middle = 0): only port conflicts. */
+#include <string.h>
+
+#include "mp2/util.h"
+#include "net_internal.h"
+
+static uint32_t port_of(const mp2_machine *m, uint32_t pe)
+{
+    uint32_t x = pe % m->nxproc, y = pe / m->nxproc;
+    return (y / m->cluster_y) * (m->nxproc / m->cluster_x) + x / m->cluster_x;
+}
+
+/* Route one request per active PE to the port holding target[p]; returns the rounds. */
+static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *active,
+                             mp2_netstats *st)
+{
+    const mp2_machine *m = n->m;
+    uint32_t nports = m->pes / (m->cluster_x * m->cluster_y);
+    uint32_t pending = 0;
+    /* Bucket requests by source port in PE order (counting sort). */
+    memset(n->qlen, 0, nports * sizeof *n->qlen);
+    for (uint32_t p = 0; p < m->pes; p++)
+        if (active[p])
+            n->qlen[port_of(m, p)]++;
+    uint32_t at = 0;
+    for (uint32_t q = 0; q < nports; q++) {
+        n->qhead[q] = at;
+        at += n->qlen[q];
+    }
+    pending = at;
+    for (uint32_t q = 0; q < nports; q++)
+        n->qlen[q] = 0;
+    for (uint32_t p = 0; p < m->pes; p++)
+        if (active[p]) {
+            uint32_t q = port_of(m, p);
+            n->queue[n->qhead[q] + n->qlen[q]++] = p;
+        }
+    memset(n->port_busy, 0, nports * sizeof *n->port_busy);
+    uint64_t rounds = 0;
+    while (pending > 0) {
+        rounds++;
+        uint32_t tag = (uint32_t)rounds;
+        for (uint32_t q = 0; q < nports; q++) {
+            if (n->qlen[q] == 0)
+                continue;
+            uint32_t p = n->queue[n->qhead[q]];
+            uint32_t dport = port_of(m, target[p]);
+            if (n->port_busy[dport] == tag) {
+                if (st)
+                    st->router_conflicts++;
+                continue;
+            }
+            n->port_busy[dport] = tag;
+            n->qhead[q]++;
+            n->qlen[q]--;
+            pending--;
+        }
+    }
+    return rounds;
+}
+
+static uint64_t charge(mp2_net *n, mp2_class cls, uint64_t rounds, uint32_t words,
+                       mp2_netstats *st)
+{
+    const mp2_machine *m = n->m;
+    uint64_t cycles = m->cost[cls] + rounds * (m->router_setup +
+                                               word_clocks(m->router_bits_per_clock));
+    if (st) {
+        st->router_cycles += cycles;
+        st->router_rounds += rounds;
+        st->router_words += words;
+    }
+    return cycles;
+}
+
+static int check_targets(const mp2_net *n, const uint32_t *t, const uint8_t *active,
+                         uint32_t *bad_pe)
+{
+    for (uint32_t p = 0; p < n->m->pes; p++)
+        if (active[p] && t[p] >= n->m->pes) {
+            *bad_pe = p;
+            return -1;
+        }
+    return 0;
+}
+
+int rtr_send(mp2_net *n, uint32_t *dstreg, const uint32_t *dest, const uint32_t *val,
+             const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, mp2_netstats *st)
+{
+    const mp2_machine *m = n->m;
+    if (check_targets(n, dest, active, bad_pe) != 0)
+        return -1;
+    /* Snapshot: dstreg may be the same column as dest or val. */
+    memcpy(n->tmp, dest, (size_t)m->pes * sizeof *dest);
+    memcpy(n->tmp2, val, (size_t)m->pes * sizeof *val);
+    if (++n->epoch == 0) {
+        memset(n->mark, 0, (size_t)m->pes * sizeof *n->mark);
+        n->epoch = 1;
+    }
+    uint32_t words = 0;
+    for (uint32_t p = 0; p < m->pes; p++) {
+        if (!active[p])
+            continue;
+        uint32_t t = n->tmp[p];
+        words++;
+        if (n->mark[t] == n->epoch) {
+            if (st)
+                st->router_collisions++;
+            continue; /* the lower-numbered sender already won */
+        }
+        n->mark[t] = n->epoch;
+        dstreg[t] = n->tmp2[p];
+    }
+    uint64_t rounds = route_rounds(n, n->tmp, active, st);
+    *cycles = charge(n, CLASS_RSEND, rounds, words, st);
+    return 0;
+}
+
+int rtr_fetch(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint32_t *srcreg,
+              const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, mp2_netstats *st)
+{
+    const mp2_machine *m = n->m;
+    if (check_targets(n, src, active, bad_pe) != 0)
+        return -1;
+    memcpy(n->tmp, src, (size_t)m->pes * sizeof *src);
+    memcpy(n->tmp2, srcreg, (size_t)m->pes * sizeof *srcreg);
+    uint32_t words = 0;
+    for (uint32_t p = 0; p < m->pes; p++)
+        if (active[p]) {
+            dst[p] = n->tmp2[n->tmp[p]];
+            words++;
+        }
+    uint64_t rounds = route_rounds(n, n->tmp, active, st);
+    *cycles = charge(n, CLASS_RFETCH, rounds, words, st);
+    return 0;
+}

@@ -1,0 +1,102 @@
+/* xnet.c — the X-net: an 8-neighbour toroidal mesh of bit-serial links.  A transfer moves one
+ * 32-bit word per PE from the PE `dist` steps away in one direction to every active PE.
+ *
+ * Timing (cycles), w = 32 bits, b = xnet.bits_per_clock:
+ *   pipe mode:  cost.xpipe + xnet.setup + ceil(w / b) + xnet.hop * dist
+ *               (the word streams through the intermediate switches, one extra clock a hop)
+ *   copy mode:  cost.xcopy + dist * (xnet.setup + ceil(w / b))
+ *               (stored and forwarded by every PE on the way) */
+#include "mp2/net.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+#include "mp2/util.h"
+#include "net_internal.h"
+
+
+static const int dir_dx[MP2_NDIRS] = {0, 1, 1, 1, 0, -1, -1, -1};
+static const int dir_dy[MP2_NDIRS] = {-1, -1, 0, 1, 1, 1, 0, -1};
+
+mp2_net *net_new(const mp2_machine *m)
+{
+    mp2_net *n = mp2_calloc(1, sizeof *n);
+    uint32_t ports = (m->pes / (m->cluster_x * m->cluster_y));
+    n->m = m;
+    n->tmp = mp2_calloc(m->pes, sizeof *n->tmp);
+    n->tmp2 = mp2_calloc(m->pes, sizeof *n->tmp2);
+    n->mark = mp2_calloc(m->pes, sizeof *n->mark);
+    n->queue = mp2_calloc(m->pes, sizeof *n->queue);
+    n->qhead = mp2_calloc(ports, sizeof *n->qhead);
+    n->qlen = mp2_calloc(ports, sizeof *n->qlen);
+    n->port_busy = mp2_calloc(ports, sizeof *n->port_busy);
+    n->fbuf = mp2_calloc(m->pes, sizeof *n->fbuf);
+    n->fhave = mp2_calloc(m->pes, sizeof *n->fhave);
+    return n;
+}
+
+void net_free(mp2_net *n)
+{
+    if (!n)
+        return;
+    free(n->tmp);
+    free(n->tmp2);
+    free(n->mark);
+    free(n->queue);
+    free(n->qhead);
+    free(n->qlen);
+    free(n->port_busy);
+    free(n->fbuf);
+    free(n->fhave);
+    free(n);
+}
+
+/* (a + d) mod n for a in [0, n), any d. */
+static uint32_t wrap(uint32_t a, int64_t d, uint32_t n)
+{
+    int64_t v = ((int64_t)a + d) % (int64_t)n;
+    return (uint32_t)(v < 0 ? v + n : v);
+}
+
+uint32_t xnet_neighbor(const mp2_machine *m, uint32_t p, mp2_dir dir, uint32_t d)
+{
+    uint32_t x = p % m->nxproc, y = p / m->nxproc;
+    uint32_t nx = wrap(x, (int64_t)dir_dx[dir] * d, m->nxproc);
+    uint32_t ny = wrap(y, (int64_t)dir_dy[dir] * d, m->nyproc);
+    return ny * m->nxproc + nx;
+}
+
+uint64_t xnet_get(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint8_t *active,
+                  mp2_dir dir, uint32_t dist, int copy, mp2_netstats *st)
+{
+    const mp2_machine *m = n->m;
+    uint32_t nx = m->nxproc, ny = m->nyproc;
+    uint32_t sx = wrap(0, (int64_t)dir_dx[dir] * dist, nx);
+    uint32_t words = 0;
+    memcpy(n->tmp, src, (size_t)m->pes * sizeof *src);
+    for (uint32_t y = 0; y < ny; y++) {
+        uint32_t yy = wrap(y, (int64_t)dir_dy[dir] * dist, ny);
+        const uint32_t *srow = n->tmp + (size_t)yy * nx;
+        uint32_t *drow = dst + (size_t)y * nx;
+        const uint8_t *arow = active + (size_t)y * nx;
+        uint32_t x = 0, xx = sx;
+        for (; x < nx; x++) {
+            if (arow[x]) {
+                drow[x] = srow[xx];
+                words++;
+            }
+            if (++xx == nx)
+                xx = 0;
+        }
+    }
+    uint64_t w = word_clocks(m->xnet_bits_per_clock);
+    uint64_t cycles = copy ? m->cost[CLASS_XCOPY] + (uint64_t)dist * (m->xnet_setup + w)
+                           : m->cost[CLASS_XPIPE] + m->xnet_setup + w +
+                                 (uint64_t)m->xnet_hop * dist;
+    if (st) {
+        st->xnet_cycles += cycles;
+        st->xnet_words += words;
+    }
+    return cycles;
+}
+
