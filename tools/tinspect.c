@@ -1,0 +1,403 @@
+/* tinspect.c — the trace inspector: see what a trace contains and, with a profile, where its
+ * cycles went.  Verbs: disasm, summary, isa, and the profile verbs (annotate, hot, diff)
+ * that tools/tinspect_prof.c provides. */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "mp2/isa.h"
+#include "mp2/trace.h"
+#include "mp2/util.h"
+
+static void usage(FILE *fp)
+{
+    fprintf(fp,
+            "usage: tinspect VERB [options] FILE...\n"
+            "\n"
+            "verbs:\n"
+            "  disasm FILE.trace            numbered listing: pc, source line, labels, unit,\n"
+            "                               op class, instruction, source comment\n"
+            "  summary [--json] FILE.trace  instruction mix by unit and op class, regions,\n"
+            "                               the .pmem image, the .output and .meta keys\n"
+            "  isa [--markdown]             the instruction set reference (from isa.def)\n"
+            "  mkpmem OUT.pmem --pes P --bytes B [--fill zero|index|random:SEED] [--zlib]\n"
+            "                               write a PE memory image for a hand-written trace\n"
+            "                               and print the .pmem directive that names it\n"
+            "\n"
+            "Exit status: 0 ok, 2 bad input (one line: file:line:col: what is wrong).\n");
+}
+
+/* ---- disasm ---- */
+
+static int cmd_disasm(int argc, char **argv)
+{
+    if (argc != 1) {
+        mp2_error("disasm: expected one FILE.trace (see tinspect --help)");
+        return MP2_EXIT_INPUT;
+    }
+    mp2_program p;
+    if (trace_load(&p, argv[0]) != 0)
+        return MP2_EXIT_INPUT;
+    printf("; %s: %zu instructions, %zu labels, %zu regions\n", p.path, p.n, p.nlabels,
+           p.nnames);
+    printf(";%5s %5s  %-6s %-6s  %-34s %s\n", "pc", "line", "unit", "class", "instruction",
+           "; source");
+    for (uint32_t pc = 0; pc <= p.n; pc++) {
+        for (size_t i = 0; i < p.nlabels; i++)
+            if (p.labels[i].pc == pc)
+                printf("%s:\n", p.labels[i].name);
+        if (pc == p.n)
+            break;
+        const mp2_opinfo *oi = &mp2_ops[p.code[pc].op];
+        char buf[256];
+        trace_disasm_insn(&p, pc, buf, sizeof buf);
+        if (p.comment[pc])
+            printf("%6u %5u  %-6s %-6s  %-34s ; %s\n", pc, p.line[pc],
+                   mp2_unit_names[oi->unit], mp2_class_names[oi->cls], buf, p.comment[pc]);
+        else
+            printf("%6u %5u  %-6s %-6s  %s\n", pc, p.line[pc], mp2_unit_names[oi->unit],
+                   mp2_class_names[oi->cls], buf);
+    }
+    trace_free(&p);
+    return 0;
+}
+
+/* ---- summary ---- */
+
+typedef struct summary {
+    uint32_t by_unit[UNIT_COUNT];
+    uint32_t by_class[CLASS_COUNT];
+    uint32_t by_op[OP_COUNT];
+    uint32_t *region_begins;  /* per region name: static 'region' count */
+    uint32_t *region_ends;
+    uint32_t plural;
+    int pmem_ok;              /* image loaded and matches the directive */
+    long long pmem_file_bytes;
+    mp2_pmem_image img;
+} summary;
+
+static void summarize(const mp2_program *p, summary *s)
+{
+    memset(s, 0, sizeof *s);
+    s->region_begins = mp2_calloc(p->nnames + 1, sizeof *s->region_begins);
+    s->region_ends = mp2_calloc(p->nnames + 1, sizeof *s->region_ends);
+    for (size_t pc = 0; pc < p->n; pc++) {
+        const mp2_insn *in = &p->code[pc];
+        const mp2_opinfo *oi = &mp2_ops[in->op];
+        s->by_unit[oi->unit]++;
+        s->by_class[oi->cls]++;
+        s->by_op[in->op]++;
+        if (isa_is_plural((mp2_opcode)in->op))
+            s->plural++;
+        if (in->op == OP_region && in->imm < p->nnames)
+            s->region_begins[in->imm]++;
+        if (in->op == OP_endregion && in->imm < p->nnames)
+            s->region_ends[in->imm]++;
+    }
+}
+
+static int load_image(const mp2_program *p, summary *s)
+{
+    if (!p->pmem.present)
+        return 0;
+    if (trace_load_pmem(p, &s->img) != 0)
+        return -1;
+    char *path = trace_resolve(p, p->pmem.file);
+    struct stat st;
+    s->pmem_file_bytes = stat(path, &st) == 0 ? (long long)st.st_size : -1;
+    free(path);
+    s->pmem_ok = 1;
+    return 0;
+}
+
+static void summary_text(const mp2_program *p, const summary *s)
+{
+    printf("trace        %s (version %u)\n", p->path, p->version);
+    printf("instructions %zu static (%u plural, %zu singular), %zu labels\n", p->n, s->plural,
+           p->n - s->plural, p->nlabels);
+    if (p->machine_pes || p->machine_pmem)
+        printf("machine      needs %u PEs, %u bytes of PMEM per PE\n", p->machine_pes,
+               p->machine_pmem);
+    printf("\nby unit\n");
+    for (int u = 0; u < UNIT_COUNT; u++)
+        if (s->by_unit[u])
+            printf("  %-7s %7u  %5.1f%%\n", mp2_unit_names[u], s->by_unit[u],
+                   100.0 * s->by_unit[u] / (double)(p->n ? p->n : 1));
+    printf("\nby op class\n");
+    for (int c = 0; c < CLASS_COUNT; c++)
+        if (s->by_class[c])
+            printf("  %-7s %7u  %5.1f%%  %s\n", mp2_class_names[c], s->by_class[c],
+                   100.0 * s->by_class[c] / (double)(p->n ? p->n : 1), mp2_class_descs[c]);
+    printf("\nregions\n");
+    if (p->nnames == 0)
+        printf("  (none)\n");
+    for (size_t i = 0; i < p->nnames; i++)
+        printf("  %-20s %u begin, %u end markers\n", p->names[i], s->region_begins[i],
+               s->region_ends[i]);
+    printf("\npmem\n");
+    if (!p->pmem.present) {
+        printf("  (no .pmem directive: PE memory starts zeroed)\n");
+    } else {
+        printf("  file         %s (%lld bytes on disk)\n", p->pmem.file, s->pmem_file_bytes);
+        printf("  PEs          %u\n", s->img.pes);
+        printf("  bytes per PE %u\n", s->img.bytes);
+        printf("  image        %llu bytes, CRC-32 0x%08x (matches the directive)\n",
+               (unsigned long long)s->img.pes * s->img.bytes, p->pmem.crc32);
+    }
+    printf("\noutput\n");
+    if (!p->output.present)
+        printf("  (none)\n");
+    else
+        printf("  %ux%u %s frame buffer at PMEM address %u, %ux%u pixels per PE\n",
+               p->output.width, p->output.height, p->output.type == PIX_F32 ? "f32" : "u8",
+               p->output.addr, p->output.tile_w, p->output.tile_h);
+    printf("\nmeta\n");
+    if (p->nmeta == 0)
+        printf("  (none)\n");
+    for (size_t i = 0; i < p->nmeta; i++)
+        printf("  %-16s %s\n", p->meta[i].key, p->meta[i].value);
+}
+
+static void json_counts(const char *key, const uint32_t *v, int n, const char *const *names,
+                        int last)
+{
+    printf("  \"%s\": {", key);
+    int first = 1;
+    for (int i = 0; i < n; i++) {
+        if (!v[i])
+            continue;
+        printf("%s\"%s\": %u", first ? "" : ", ", names[i], v[i]);
+        first = 0;
+    }
+    printf("}%s\n", last ? "" : ",");
+}
+
+static void summary_json(const mp2_program *p, const summary *s)
+{
+    const char *opnames[OP_COUNT];
+    for (int i = 0; i < OP_COUNT; i++)
+        opnames[i] = mp2_ops[i].name;
+    printf("{\n  \"trace\": ");
+    mp2_json_string(stdout, p->path);
+    printf(",\n  \"version\": %u,\n", p->version);
+    printf("  \"instructions\": %zu,\n  \"plural\": %u,\n  \"singular\": %zu,\n", p->n,
+           s->plural, p->n - s->plural);
+    printf("  \"labels\": %zu,\n", p->nlabels);
+    printf("  \"machine\": {\"pes\": %u, \"pmem\": %u},\n", p->machine_pes, p->machine_pmem);
+    json_counts("by_unit", s->by_unit, UNIT_COUNT, mp2_unit_names, 0);
+    json_counts("by_class", s->by_class, CLASS_COUNT, mp2_class_names, 0);
+    json_counts("by_opcode", s->by_op, OP_COUNT, opnames, 0);
+    printf("  \"regions\": [");
+    for (size_t i = 0; i < p->nnames; i++) {
+        printf("%s{\"name\": ", i ? ", " : "");
+        mp2_json_string(stdout, p->names[i]);
+        printf(", \"begin\": %u, \"end\": %u}", s->region_begins[i], s->region_ends[i]);
+    }
+    printf("],\n  \"pmem\": ");
+    if (!p->pmem.present) {
+        printf("null");
+    } else {
+        printf("{\"file\": ");
+        mp2_json_string(stdout, p->pmem.file);
+        printf(", \"file_bytes\": %lld, \"pes\": %u, \"bytes_per_pe\": %u, \"crc32\": "
+               "\"0x%08x\"}",
+               s->pmem_file_bytes, s->img.pes, s->img.bytes, p->pmem.crc32);
+    }
+    printf(",\n  \"output\": ");
+    if (!p->output.present)
+        printf("null");
+    else
+        printf("{\"width\": %u, \"height\": %u, \"addr\": %u, \"type\": \"%s\", "
+               "\"tile\": [%u, %u]}",
+               p->output.width, p->output.height, p->output.addr,
+               p->output.type == PIX_F32 ? "f32" : "u8", p->output.tile_w, p->output.tile_h);
+    printf(",\n  \"meta\": {");
+    for (size_t i = 0; i < p->nmeta; i++) {
+        printf("%s", i ? ", " : "");
+        mp2_json_string(stdout, p->meta[i].key);
+        printf(": ");
+        mp2_json_string(stdout, p->meta[i].value);
+    }
+    printf("}\n}\n");
+}
+
+static int cmd_summary(int argc, char **argv)
+{
+    int json = 0;
+    const char *file = NULL;
+    for (int i = 0; i < argc; i++) {
+        if (strcmp(argv[i], "--json") == 0)
+            json = 1;
+        else if (argv[i][0] == '-' || file) {
+            mp2_error("summary: unexpected argument '%s' (see tinspect --help)", argv[i]);
+            return MP2_EXIT_INPUT;
+        } else
+            file = argv[i];
+    }
+    if (!file) {
+        mp2_error("summary: expected FILE.trace (see tinspect --help)");
+        return MP2_EXIT_INPUT;
+    }
+    mp2_program p;
+    summary s;
+    if (trace_load(&p, file) != 0)
+        return MP2_EXIT_INPUT;
+    summarize(&p, &s);
+    int rc = load_image(&p, &s);
+    if (rc == 0) {
+        if (json)
+            summary_json(&p, &s);
+        else
+            summary_text(&p, &s);
+    }
+    free(s.region_begins);
+    free(s.region_ends);
+    pmem_free(&s.img);
+    trace_free(&p);
+    return rc == 0 ? 0 : MP2_EXIT_INPUT;
+}
+
+static int cmd_isa(int argc, char **argv)
+{
+    if (argc == 1 && strcmp(argv[0], "--markdown") == 0) {
+        isa_print_markdown(stdout);
+        return 0;
+    }
+    if (argc != 0) {
+        mp2_error("isa: unexpected argument '%s'", argv[0]);
+        return MP2_EXIT_INPUT;
+    }
+    for (int i = 0; i < OP_COUNT; i++)
+        printf("%-10s %-5s %-6s %-6s %s\n", mp2_ops[i].name, mp2_ops[i].format,
+               mp2_unit_names[mp2_ops[i].unit], mp2_class_names[mp2_ops[i].cls],
+               mp2_ops[i].semantics);
+    return 0;
+}
+
+/* ---- mkpmem ---- */
+
+static int parse_count(const char *opt, const char *v, uint32_t lo, uint32_t hi, uint32_t *out)
+{
+    char *end;
+    unsigned long x = strtoul(v ? v : "", &end, 0);
+    if (!v || *end || x < lo || x > hi)
+        return mp2_error("mkpmem: %s needs a number from %u to %u, got '%s'", opt, lo, hi,
+                         v ? v : "");
+    *out = (uint32_t)x;
+    return 0;
+}
+
+/* Fill patterns: zero; index (32-bit word w of PE p holds p * 65536 + w); random:SEED
+ * (xorshift32 bytes, PE-major). */
+static int fill_image(mp2_pmem_image *img, const char *fill)
+{
+    size_t total = (size_t)img->pes * img->bytes;
+    if (strcmp(fill, "zero") == 0)
+        return 0;
+    if (strcmp(fill, "index") == 0) {
+        for (uint32_t p = 0; p < img->pes; p++)
+            for (uint32_t b = 0; b < img->bytes; b++) {
+                uint32_t w = p * 65536u + b / 4;
+                img->data[(size_t)p * img->bytes + b] = (uint8_t)(w >> (8 * (b % 4)));
+            }
+        return 0;
+    }
+    if (strncmp(fill, "random:", 7) == 0) {
+        char *end;
+        unsigned long seed = strtoul(fill + 7, &end, 0);
+        uint32_t x = (uint32_t)seed ? (uint32_t)seed : 1u;
+        if (*end || !fill[7])
+            return mp2_error("mkpmem: bad seed in '%s'", fill);
+        for (size_t i = 0; i < total; i++) {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            img->data[i] = (uint8_t)(x >> 24);
+        }
+        return 0;
+    }
+    return mp2_error("mkpmem: --fill must be zero, index or random:SEED, got '%s'", fill);
+}
+
+static int cmd_mkpmem(int argc, char **argv)
+{
+    const char *out = NULL, *fill = "zero";
+    uint32_t pes = 0, bytes = 0;
+    int zlib = 0;
+    for (int i = 0; i < argc; i++) {
+        const char *a = argv[i];
+        if (strcmp(a, "--pes") == 0) {
+            if (parse_count(a, i + 1 < argc ? argv[++i] : NULL, 1, 1u << 20, &pes) != 0)
+                return MP2_EXIT_INPUT;
+        } else if (strcmp(a, "--bytes") == 0) {
+            if (parse_count(a, i + 1 < argc ? argv[++i] : NULL, 1, 1u << 20, &bytes) != 0)
+                return MP2_EXIT_INPUT;
+        } else if (strcmp(a, "--fill") == 0 && i + 1 < argc) {
+            fill = argv[++i];
+        } else if (strcmp(a, "--zlib") == 0) {
+            zlib = 1;
+        } else if (a[0] != '-' && !out) {
+            out = a;
+        } else {
+            mp2_error("mkpmem: unexpected argument '%s' (see tinspect --help)", a);
+            return MP2_EXIT_INPUT;
+        }
+    }
+    if (!out || !pes || !bytes) {
+        mp2_error("mkpmem: need OUT.pmem, --pes and --bytes (see tinspect --help)");
+        return MP2_EXIT_INPUT;
+    }
+    mp2_pmem_image img = {pes, bytes, NULL, NULL, NULL};
+    img.data = mp2_calloc((size_t)pes * bytes, 1);
+    int rc = fill_image(&img, fill);
+    if (rc == 0)
+        rc = pmem_write(out, &img, zlib);
+    if (rc == 0) {
+        const char *base = strrchr(out, '/');
+        printf(".pmem file=%s pes=%u bytes=%u crc32=0x%08x\n", base ? base + 1 : out, pes,
+               bytes, pmem_crc(&img));
+    }
+    pmem_free(&img);
+    return rc == 0 ? 0 : MP2_EXIT_INPUT;
+}
+
+typedef struct verb {
+    const char *name;
+    int (*fn)(int argc, char **argv);
+} verb;
+
+static const verb verbs[] = {
+    {"disasm", cmd_disasm},
+    {"summary", cmd_summary},
+    {"isa", cmd_isa},
+    {"mkpmem", cmd_mkpmem},
+};
+
+int main(int argc, char **argv)
+{
+    mp2_set_progname("tinspect");
+    if (argc < 2) {
+        usage(stderr);
+        return MP2_EXIT_INPUT;
+    }
+    if (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0 ||
+        strcmp(argv[1], "help") == 0) {
+        usage(stdout);
+        return 0;
+    }
+    for (size_t i = 0; i < sizeof verbs / sizeof verbs[0]; i++)
+        if (strcmp(argv[1], verbs[i].name) == 0) {
+            for (int j = 2; j < argc; j++)
+                if (strcmp(argv[j], "--help") == 0) {
+                    usage(stdout);
+                    return 0;
+                }
+            int rc = verbs[i].fn(argc - 2, argv + 2);
+            if (fflush(stdout) != 0 || ferror(stdout))
+                return mp2_error("write error on standard output"), MP2_EXIT_INTERNAL;
+            return rc;
+        }
+    mp2_error("unknown verb '%s' (see tinspect --help)", argv[1]);
+    return MP2_EXIT_INPUT;
+}
