@@ -1,0 +1,79 @@
+/* classify.c — the transfer function (opacity ramp, intensity v/255) and optional shading. */
+#include "mp2/classify.h"
+#include "mp2/util.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+cls_tf cls_tf_default(void)
+{
+    cls_tf tf = { 20, 100, 0.3, 0 };
+    return tf;
+}
+
+int cls_tf_parse(const char *s, cls_tf *tf)
+{
+    double a, b, m;
+    char tail;
+    if (sscanf(s, "%lf,%lf,%lf%c", &a, &b, &m, &tail) != 3)
+        return mp2_error("--tf %s: expected t0,t1,amax", s);
+    if (!(b > a) || !(m >= 0 && m <= 1) || !isfinite(a) || !isfinite(b))
+        return mp2_error("--tf %s: need t0 < t1 and 0 <= amax <= 1", s);
+    tf->t0 = a;
+    tf->t1 = b;
+    tf->amax = m;
+    return 0;
+}
+
+float cls_alpha(const cls_tf *tf, unsigned v)
+{
+    double r = ((double)v - tf->t0) / (tf->t1 - tf->t0);
+    if (r < 0) r = 0;
+    if (r > 1) r = 1;
+    return (float)(tf->amax * r);
+}
+
+float cls_color(unsigned v)
+{
+    return (float)v / 255.0f;
+}
+
+void cls_classify(const vol_t *vol, const cls_tf *tf, cls_vol *out)
+{
+    uint32_t n = vol->n;
+    size_t count = (size_t)n * n * n;
+    out->n = n;
+    out->alpha = mp2_malloc(count * sizeof(float));
+    out->color = mp2_malloc(count * sizeof(float));
+    for (unsigned v = 0; v < 256; v++) {
+        out->lut_alpha[v] = cls_alpha(tf, v);
+        out->lut_color[v] = cls_color(v);
+    }
+    for (size_t i = 0; i < count; i++) {
+        out->alpha[i] = out->lut_alpha[vol->v[i]];
+        out->color[i] = out->lut_color[vol->v[i]];
+    }
+    if (!tf->shade)
+        return;
+    for (uint32_t z = 0; z < n; z++)
+        for (uint32_t y = 0; y < n; y++)
+            for (uint32_t x = 0; x < n; x++) {
+#define AT(X, Y, Z) ((double)vol->v[vol_index(n, (X), (Y), (Z))])
+                double gx = AT(x + 1 < n ? x + 1 : x, y, z) - AT(x ? x - 1 : x, y, z);
+                double gy = AT(x, y + 1 < n ? y + 1 : y, z) - AT(x, y ? y - 1 : y, z);
+                double gz = AT(x, y, z + 1 < n ? z + 1 : z) - AT(x, y, z ? z - 1 : z);
+#undef AT
+                double g = sqrt(gx * gx + gy * gy + gz * gz);
+                double d = g > 0 ? fabs(gz) / g : 1;
+                size_t i = vol_index(n, x, y, z);
+                out->color[i] = (float)(out->color[i] * (0.3 + 0.7 * d));
+            }
+}
+
+void cls_free(cls_vol *c)
+{
+    free(c->alpha);
+    free(c->color);
+    c->alpha = c->color = NULL;
+}

@@ -1,0 +1,347 @@
+/* main.c — bin/pwarp: the permutation-warping volume renderer, run natively.
+ * Loads and classifies a volume, builds the view transform and permutation, the slice-and-dice
+ * layout, per-PE octrees and a load-balancing plan, renders the image and writes it with a JSON
+ * of the per-PE facts the paper reports.  Trace generation is a later addition. */
+#include "mp2/balance.h"
+#include "mp2/classify.h"
+#include "mp2/layout.h"
+#include "mp2/octree.h"
+#include "mp2/util.h"
+#include "mp2/view.h"
+#include "mp2/volume.h"
+#include "mp2/warp.h"
+
+#include <errno.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+static const char usage[] =
+    "usage: pwarp --native [options] [-o PREFIX]\n"
+    "  --volume SPEC     phantom:head|sphere|box64, mrbrain, engine, brainsmall (`make data`),\n"
+    "                    raw:PATH:NXxNYxNZ[:u8|u16le|u16be], den:PATH, nifti:PATH\n"
+    "                    (default phantom:head)\n"
+    "  --size N          cube edge, a power of two 16..512 (default: the volume's own)\n"
+    "  --alg A           wz (zero-order), wt (trilinear), wzo, wto (octree variants); default wt\n"
+    "  --threshold T     octree variants: voxels <= T are empty (default 0; -1: none)\n"
+    "  --lb L            none|static|dynamic load balancing of octree nodes (default none)\n"
+    "  --take N          dynamic balancing: nodes an idle PE takes (default 4)\n"
+    "  --precomposite    composite each source PE's run of a ray segment before sending\n"
+    "  --pes P           1024, 4096 or 16384 (default 16384)\n"
+    "  --view rx,ry,rz   degrees, R = Rz*Ry*Rx (default 0,0,0)\n"
+    "  --tf t0,t1,amax   transfer function (default 20,100,0.3)\n"
+    "  --shade           diffuse shading in the preprocessing stage (default off)\n"
+    "  --native          render natively (required: trace generation is not implemented yet)\n"
+    "  -o PREFIX         write PREFIX.native.png, PREFIX.json (and, with --lb static,\n"
+    "                    PREFIX.lb_before.png and PREFIX.lb_after.png)\n"
+    "  -h, --help        this text\n";
+
+typedef struct opts {
+    const char *volume, *prefix;
+    uint32_t size, pes, take;
+    warp_alg alg;
+    int threshold, lb, precomposite, native;
+    double view[3];
+    cls_tf tf;
+} opts;
+
+enum { LB_NONE, LB_STATIC, LB_DYNAMIC };
+static const char *lb_names[] = { "none", "static", "dynamic" };
+
+static double now_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec / 1e6;
+}
+
+static int parse_long(const char *opt, const char *s, long lo, long hi, long *out)
+{
+    char *end;
+    errno = 0;
+    long v = strtol(s, &end, 10);
+    if (end == s || *end || errno || v < lo || v > hi)
+        return mp2_error("%s %s: expected an integer %ld..%ld", opt, s, lo, hi);
+    *out = v;
+    return 0;
+}
+
+static int parse_args(int argc, char **argv, opts *o)
+{
+    memset(o, 0, sizeof *o);
+    o->volume = "phantom:head";
+    o->pes = 16384;
+    o->take = 4;
+    o->alg = WARP_WT;
+    o->tf = cls_tf_default();
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
+        long x;
+        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
+            fputs(usage, stdout);
+            exit(0);
+        } else if (!strcmp(a, "--native")) {
+            o->native = 1;
+            continue;
+        } else if (!strcmp(a, "--precomposite")) {
+            o->precomposite = 1;
+            continue;
+        } else if (!strcmp(a, "--shade")) {
+            o->tf.shade = 1;
+            continue;
+        }
+        if (!v)
+            return mp2_error("%s: unknown option or missing value (see --help)", a);
+        i++;
+        if (!strcmp(a, "--volume")) o->volume = v;
+        else if (!strcmp(a, "-o")) o->prefix = v;
+        else if (!strcmp(a, "--size")) {
+            if (parse_long(a, v, VOL_MIN_N, VOL_MAX_N, &x)) return -1;
+            if (!vol_valid_n((uint32_t)x))
+                return mp2_error("--size %s: must be a power of two from 16 to 512", v);
+            o->size = (uint32_t)x;
+        } else if (!strcmp(a, "--pes")) {
+            if (parse_long(a, v, 1, 1 << 20, &x)) return -1;
+            o->pes = (uint32_t)x;
+        } else if (!strcmp(a, "--take")) {
+            if (parse_long(a, v, 1, 1 << 20, &x)) return -1;
+            o->take = (uint32_t)x;
+        } else if (!strcmp(a, "--threshold")) {
+            if (parse_long(a, v, -1, 255, &x)) return -1;
+            o->threshold = (int)x;
+        } else if (!strcmp(a, "--alg")) {
+            if (warp_alg_parse(v, &o->alg)) return -1;
+        } else if (!strcmp(a, "--lb")) {
+            int k = -1;
+            for (int j = 0; j < 3; j++) if (!strcmp(v, lb_names[j])) k = j;
+            if (k < 0) return mp2_error("--lb %s: expected none, static or dynamic", v);
+            o->lb = k;
+        } else if (!strcmp(a, "--view")) {
+            if (view_parse(v, o->view)) return -1;
+        } else if (!strcmp(a, "--tf")) {
+            if (cls_tf_parse(v, &o->tf)) return -1;
+        } else {
+            return mp2_error("%s: unknown option (see --help)", a);
+        }
+    }
+    if (!o->native)
+        return mp2_error("trace generation is not implemented yet; run with --native for the "
+                         "native image and JSON");
+    return 0;
+}
+
+static void json_stats(FILE *fp, const char *name, const bal_stats *s)
+{
+    fprintf(fp, "    \"%s\": {\"max\": %u, \"min\": %u, \"mean\": %.4f, \"hist_width\": %u, "
+            "\"hist\": [", name, s->max, s->min, s->mean, s->hist_width);
+    for (int i = 0; i < BAL_HIST; i++) fprintf(fp, "%s%u", i ? ", " : "", s->hist[i]);
+    fprintf(fp, "]}");
+}
+
+static void json_array(FILE *fp, const char *name, const uint32_t *v, uint32_t count)
+{
+    fprintf(fp, "    \"%s\": [", name);
+    for (uint32_t i = 0; i < count; i++)
+        fprintf(fp, "%s%u", i ? (i % 32 ? ", " : ",\n      ") : "", v[i]);
+    fprintf(fp, "]");
+}
+
+/* Everything one run produced, for the report. */
+typedef struct run {
+    vol_t vol;
+    cls_vol cv;
+    view_t vw;
+    view_facts vf;
+    lay_t lay;
+    oct_set oct;
+    bal_plan plan;
+    bal_dyn dyn;
+    oct_pmem pm;
+    warp_screen scr;
+    warp_comp comp;
+    uint8_t *img, *base;
+    double rms, ms_render, ms_total;
+    uint32_t pmem_render_max;
+} run;
+
+static int write_json(const opts *o, const run *r, const char *png)
+{
+    char path[4096];
+    snprintf(path, sizeof path, "%s.json", o->prefix);
+    mp2_outfile f;
+    if (mp2_out_open(&f, path) != 0) return -1;
+    FILE *fp = f.fp;
+    uint32_t n = r->vol.n;
+    int oct = warp_octree(o->alg);
+    fprintf(fp, "{\n  \"pwarp\": 1,\n  \"volume\": {\"spec\": ");
+    mp2_json_string(fp, o->volume);
+    fprintf(fp, ", \"dim\": [%u, %u, %u], \"padded\": %u, \"n\": %u},\n", r->vol.src_dim[0],
+            r->vol.src_dim[1], r->vol.src_dim[2], r->vol.src_n, n);
+    fprintf(fp, "  \"alg\": \"%s\",\n  \"threshold\": %d,\n  \"lb\": \"%s\",\n"
+            "  \"precomposite\": %s,\n  \"pes\": %u,\n", warp_alg_name(o->alg), o->threshold,
+            lb_names[o->lb], o->precomposite ? "true" : "false", o->pes);
+    fprintf(fp, "  \"view\": [%.6f, %.6f, %.6f],\n  \"tf\": [%.6f, %.6f, %.6f],\n"
+            "  \"shade\": %s,\n", o->view[0], o->view[1], o->view[2], o->tf.t0, o->tf.t1,
+            o->tf.amax, o->tf.shade ? "true" : "false");
+    fprintf(fp, "  \"layout\": {\"grid\": [%u, %u], \"blocks\": [%u, %u, %u], "
+            "\"block\": [%u, %u, %u], \"tree_levels\": %u, \"xnet_max_distance\": %u},\n",
+            r->lay.gx, r->lay.gy, r->lay.bn[0], r->lay.bn[1], r->lay.bn[2], r->lay.bs[0],
+            r->lay.bs[1], r->lay.bs[2], r->lay.tree_levels, r->lay.xnet_max);
+    fprintf(fp, "  \"permutation\": {\"ghost\": %.6f, \"ghost_axis\": %.6f, \"ghost_width\": %u, "
+            "\"margin_voxels\": %llu, \"margin_depth\": %u, \"sent_outside\": %llu, "
+            "\"steps\": %d},\n", r->vf.ghost, r->vf.ghost_inf, r->vf.ghost_width,
+            (unsigned long long)r->vf.margin, r->vf.margin_depth,
+            (unsigned long long)r->vf.sent_outside, r->vw.nops);
+    if (oct) {
+        fprintf(fp, "  \"octree\": {\"nodes\": %zu, \"voxels\": %llu, \"bytes_per_node\": %d, "
+                "\"max_level\": %u, \"per_level\": [", r->oct.nnodes,
+                (unsigned long long)r->oct.voxels, OCT_NODE_BYTES, r->oct.max_level);
+        for (uint32_t k = 0; k <= r->oct.max_level; k++)
+            fprintf(fp, "%s%llu", k ? ", " : "", (unsigned long long)r->oct.per_level[k]);
+        fprintf(fp, "]},\n  \"balance\": {\n    \"iterations\": %u,\n    \"iterations_exchange\": %u,\n    \"moved\": %llu,\n",
+                r->plan.iterations, r->plan.iterations_exchange, (unsigned long long)r->plan.moved);
+        json_stats(fp, "before", &r->plan.sb);
+        fprintf(fp, ",\n");
+        json_stats(fp, "after", &r->plan.sa);
+        if (o->lb == LB_DYNAMIC)
+            fprintf(fp, ",\n    \"dynamic\": {\"take\": %u, \"rounds\": %u, \"rounds_without\": "
+                    "%u, \"transfers\": %zu, \"moved\": %llu}", r->dyn.take, r->dyn.rounds,
+                    r->dyn.rounds_none, r->dyn.nxfer, (unsigned long long)r->dyn.moved);
+        fprintf(fp, "\n  },\n");
+    }
+    fprintf(fp, "  \"pmem\": {\"limit\": %d, \"ghost\": %u, \"voxels\": %u, \"tables\": %u, "
+            "\"screen\": %u, \"baseline\": %u, \"octree_build\": %u, \"octree_render_max\": %u, "
+            "\"needed\": %u, \"fits\": %s},\n", OCT_PMEM_BYTES, r->pm.ghost, r->pm.voxels,
+            r->pm.tables, r->pm.screen, r->pm.base, r->pm.build, r->pmem_render_max,
+            oct ? r->pm.build : r->pm.base,
+            (oct ? r->pm.build : r->pm.base) <= OCT_PMEM_BYTES ? "true" : "false");
+    uint32_t smax = 0;
+    for (uint32_t i = 0; i < o->pes; i++) if (r->scr.sent[i] > smax) smax = r->scr.sent[i];
+    fprintf(fp, "  \"warp\": {\"samples\": %llu, \"delivered\": %llu, \"margin\": %llu, "
+            "\"sent_max_per_pe\": %u},\n", (unsigned long long)r->scr.samples,
+            (unsigned long long)r->scr.delivered, (unsigned long long)r->scr.margin, smax);
+    fprintf(fp, "  \"composite\": {\"messages\": %llu, \"tree_steps\": %llu},\n",
+            (unsigned long long)r->comp.messages, (unsigned long long)r->comp.tree_steps);
+    fprintf(fp, "  \"image\": {\"file\": ");
+    mp2_json_string(fp, png);
+    fprintf(fp, ", \"width\": %u, \"height\": %u, \"crc32\": \"%08x\", \"rms_vs_baseline\": %.6f},\n",
+            n, n, mp2_crc32(r->img, (size_t)n * n), r->rms);
+    fprintf(fp, "  \"per_pe\": {\n");
+    if (oct) {
+        json_array(fp, "nodes_before", r->plan.before, o->pes);
+        fprintf(fp, ",\n");
+        json_array(fp, "nodes_after", r->plan.after, o->pes);
+        fprintf(fp, ",\n");
+    }
+    json_array(fp, "sent", r->scr.sent, o->pes);
+    fprintf(fp, "\n  },\n  \"host\": {\"render_ms\": %.3f, \"total_ms\": %.3f}\n}\n",
+            r->ms_render, r->ms_total);
+    return mp2_out_commit(&f);
+}
+
+static int run_all(const opts *o, run *r)
+{
+    double t0 = now_ms();
+    if (vol_load(o->volume, o->size, &r->vol) != 0) return -1;
+    uint32_t n = r->vol.n;
+    if (lay_init(&r->lay, n, o->pes) != 0) return -1;
+    cls_classify(&r->vol, &o->tf, &r->cv);
+    view_init(&r->vw, n, o->view[0], o->view[1], o->view[2]);
+    view_measure(&r->vw, &r->vf);
+    int oct = warp_octree(o->alg);
+    oct_pmem_model(&r->lay, r->vf.ghost_width, &r->pm);
+    double t1 = now_ms();
+    if (oct) {
+        oct_build(&r->vol, &r->lay, o->threshold, &r->oct);
+        if (o->lb == LB_STATIC) bal_static(&r->oct, &r->lay, &r->plan);
+        else bal_none(&r->oct, &r->lay, &r->plan);
+        if (o->lb == LB_DYNAMIC) bal_dynamic(r->plan.before, &r->lay, o->take, &r->dyn);
+        r->pmem_render_max = r->pm.base + r->plan.sa.max * OCT_NODE_BYTES;
+    }
+    warp_screen_build(&r->cv, &r->vw, &r->lay, o->alg, oct ? &r->oct : NULL,
+                      oct ? &r->plan : NULL, &r->scr);
+    r->img = mp2_malloc((size_t)n * n);
+    warp_composite(&r->lay, &r->scr, o->precomposite, r->img, &r->comp);
+    r->ms_render = now_ms() - t1;
+    if (oct) {
+        warp_screen bs;
+        warp_comp bc;
+        r->base = mp2_malloc((size_t)n * n);
+        warp_screen_build(&r->cv, &r->vw, &r->lay, warp_trilinear(o->alg) ? WARP_WT : WARP_WZ,
+                          NULL, NULL, &bs);
+        warp_composite(&r->lay, &bs, o->precomposite, r->base, &bc);
+        warp_screen_free(&bs);
+        r->rms = warp_rms(r->img, r->base, (size_t)n * n);
+    }
+    r->ms_total = now_ms() - t0;
+    return 0;
+}
+
+static void print_summary(const opts *o, const run *r)
+{
+    printf("pwarp: %s %u^3 (from %ux%ux%u) alg %s pes %u view %g,%g,%g\n", o->volume, r->vol.n,
+           r->vol.src_dim[0], r->vol.src_dim[1], r->vol.src_dim[2], warp_alg_name(o->alg),
+           o->pes, o->view[0], o->view[1], o->view[2]);
+    printf("  layout: grid %ux%u, blocks %ux%ux%u of %ux%ux%u voxels, tree %u levels\n",
+           r->lay.gx, r->lay.gy, r->lay.bn[0], r->lay.bn[1], r->lay.bn[2], r->lay.bs[0],
+           r->lay.bs[1], r->lay.bs[2], r->lay.tree_levels);
+    printf("  permutation: max |T^-1 M pi - pi| = %.3f (axis %.3f), ghost width %u, margin %llu\n",
+           r->vf.ghost, r->vf.ghost_inf, r->vf.ghost_width, (unsigned long long)r->vf.margin);
+    if (warp_octree(o->alg)) {
+        printf("  octree: threshold %d, %zu nodes covering %llu voxels\n", o->threshold,
+               r->oct.nnodes, (unsigned long long)r->oct.voxels);
+        printf("  nodes/PE before: max %u min %u mean %.2f; after (%s, %u iterations): max %u "
+               "min %u mean %.2f\n", r->plan.sb.max, r->plan.sb.min, r->plan.sb.mean,
+               lb_names[o->lb], r->plan.iterations, r->plan.sa.max, r->plan.sa.min,
+               r->plan.sa.mean);
+        if (o->lb == LB_DYNAMIC)
+            printf("  dynamic: %u rounds (without balancing %u), %zu transfers, %llu nodes moved\n",
+                   r->dyn.rounds, r->dyn.rounds_none, r->dyn.nxfer,
+                   (unsigned long long)r->dyn.moved);
+        printf("  pmem/PE: baseline %u, octree build %u, octree render max %u (limit %d): %s\n",
+               r->pm.base, r->pm.build, r->pmem_render_max, OCT_PMEM_BYTES,
+               r->pm.build <= OCT_PMEM_BYTES ? "fits" : "does not fit");
+        printf("  rms vs baseline: %.4f\n", r->rms);
+    } else {
+        printf("  pmem/PE: %u (limit %d): %s\n", r->pm.base, OCT_PMEM_BYTES,
+               r->pm.base <= OCT_PMEM_BYTES ? "fits" : "does not fit");
+    }
+    printf("  render: %.1f ms (host)\n", r->ms_render);
+}
+
+int main(int argc, char **argv)
+{
+    mp2_set_progname("pwarp");
+    opts o;
+    if (parse_args(argc, argv, &o) != 0) return MP2_EXIT_INPUT;
+    run r;
+    memset(&r, 0, sizeof r);
+    if (run_all(&o, &r) != 0) return MP2_EXIT_INPUT;
+    int rc = MP2_EXIT_OK;
+    if (o.prefix) {
+        char png[4096];
+        snprintf(png, sizeof png, "%s.native.png", o.prefix);
+        if (mp2_png_write_gray8(png, r.img, r.vol.n, r.vol.n) != 0 || write_json(&o, &r, png))
+            rc = MP2_EXIT_INTERNAL;
+        if (rc == 0 && warp_octree(o.alg) && o.lb == LB_STATIC) {
+            uint32_t scale = 512 / r.lay.gx;
+            snprintf(png, sizeof png, "%s.lb_before.png", o.prefix);
+            if (bal_heatmap_png(png, r.plan.before, &r.lay, r.plan.sb.max, scale)) rc = 1;
+            snprintf(png, sizeof png, "%s.lb_after.png", o.prefix);
+            if (bal_heatmap_png(png, r.plan.after, &r.lay, r.plan.sb.max, scale)) rc = 1;
+        }
+    }
+    print_summary(&o, &r);
+    free(r.img);
+    free(r.base);
+    warp_screen_free(&r.scr);
+    if (warp_octree(o.alg)) {
+        bal_free(&r.plan);
+        bal_dyn_free(&r.dyn);
+        oct_free(&r.oct);
+    }
+    cls_free(&r.cv);
+    vol_free(&r.vol);
+    return rc;
+}
