@@ -65,6 +65,10 @@ bench: all
 data:
 	bash tools/fetch-data.sh data
 
+# Regenerate the README's ISA table from include/mp2/isa.def (a test checks it is current).
+isadoc: $(BIN)/tinspect
+	bash tools/isadoc.sh $(BIN)
+
 clean:
 	rm -rf build build-asan bin
 

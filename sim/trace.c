@@ -399,9 +399,12 @@ static int next_kv(parser *ps, kvtok *kv)
                                  ps->s[ps->pos] == '-'))
         ps->pos++;
     size_t kn = ps->pos - k0;
-    if (kn == 0 || kn >= sizeof kv->key || ps->pos >= ps->len || ps->s[ps->pos] != '=')
-        return perr(ps, k0, "expected key=value, got '%.*s'", (int)strcspn(ps->s + k0, " \t;"),
-                    ps->s + k0);
+    if (kn == 0 || kn >= sizeof kv->key || ps->pos >= ps->len || ps->s[ps->pos] != '=') {
+        size_t e = k0;
+        while (e < ps->len && !isspace((unsigned char)ps->s[e]) && ps->s[e] != ';')
+            e++;
+        return perr(ps, k0, "expected key=value, got '%.*s'", (int)(e - k0), ps->s + k0);
+    }
     memcpy(kv->key, ps->s + k0, kn);
     kv->key[kn] = '\0';
     ps->pos++;

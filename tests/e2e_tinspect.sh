@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# End-to-end checks of bin/tinspect on the committed example trace, and --help on every binary.
+set -u
+BIN=${BIN:-bin}
+pass=0
+fail=0
+check() { # name, then a command that must succeed
+    local name=$1
+    shift
+    if "$@"; then pass=$((pass + 1)); else fail=$((fail + 1)); echo "FAIL: $name"; fi
+}
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+
+"$BIN/tinspect" disasm traces/example.trace >"$tmp/dis" 2>&1
+check "disasm exit 0" test $? -eq 0
+check "disasm lists every instruction" test "$(grep -cE '^ +[0-9]+ +[0-9]+  ' "$tmp/dis")" -eq 70
+check "disasm shows labels" grep -qx 'loop:' "$tmp/dis"
+check "disasm shows unit, class and source" \
+    grep -qE '^ +7 +20  PE +LDD32 +ld32 r4, s0, 0 +; direct load' "$tmp/dis"
+
+"$BIN/tinspect" summary traces/example.trace >"$tmp/sum" 2>&1
+check "summary exit 0" test $? -eq 0
+check "summary counts" grep -q '^instructions 70 static (55 plural, 15 singular), 2 labels' "$tmp/sum"
+check "summary pmem" grep -q '^  bytes per PE 64' "$tmp/sum"
+check "summary meta" grep -q '^  title            every instruction class' "$tmp/sum"
+
+"$BIN/tinspect" summary --json traces/example.trace >"$tmp/json" 2>&1
+check "summary --json exit 0" test $? -eq 0
+check "json by_unit" grep -q '"by_unit": {"ACU": 15, "PE": 41, "XNET": 2, "ROUTER": 2, "REDUCE": 10}' "$tmp/json"
+check "json pmem" grep -q '"pes": 1024, "bytes_per_pe": 64' "$tmp/json"
+
+"$BIN/tinspect" summary "$tmp/nonexistent.trace" 2>"$tmp/err"
+check "missing file exits 2" test $? -eq 2
+check "missing file message" grep -q "^tinspect: $tmp/nonexistent.trace: cannot open" "$tmp/err"
+"$BIN/tinspect" frobnicate 2>"$tmp/err"
+check "unknown verb exits 2" test $? -eq 2
+
+for b in mp2sim pwarp tinspect; do
+    "$BIN/$b" --help >"$tmp/help" 2>&1
+    check "$b --help exits 0" test $? -eq 0
+    check "$b --help prints usage" grep -qi 'usage' "$tmp/help"
+done
+
+# Determinism: the same input gives the same bytes.
+"$BIN/tinspect" summary --json traces/example.trace >"$tmp/json2"
+check "summary deterministic" cmp -s "$tmp/json" "$tmp/json2"
+
+echo "e2e_tinspect: $pass passed, $fail failed"
+[ "$fail" -eq 0 ]

@@ -1,0 +1,473 @@
+/* test_trace.c — the trace formats: parse -> write -> parse round trips of programs and PE
+ * memory images, and every kind of malformed input, each with its exact one-line message
+ * (checked through the library) and exit status 2 (checked through bin/tinspect). */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "mp2/trace.h"
+#include "mp2/util.h"
+
+static char errbuf[1024];
+static char tmpdir[256];
+
+static int setup(void **state)
+{
+    (void)state;
+    snprintf(tmpdir, sizeof tmpdir, "/tmp/mp2-test-trace-%ld", (long)getpid());
+    char cmd[600];
+    snprintf(cmd, sizeof cmd, "rm -rf %s && mkdir -p %s", tmpdir, tmpdir);
+    return system(cmd) == 0 ? 0 : -1;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    char cmd[600];
+    snprintf(cmd, sizeof cmd, "rm -rf %s", tmpdir);
+    return system(cmd) == 0 ? 0 : -1;
+}
+
+static const char *bin_dir(void)
+{
+    const char *b = getenv("BIN");
+    return b && *b ? b : "bin";
+}
+
+static void write_text(const char *path, const char *text)
+{
+    FILE *fp = fopen(path, "w");
+    assert_non_null(fp);
+    fputs(text, fp);
+    fclose(fp);
+}
+
+/* Compare two programs: code, labels, names, directives, meta, comments. */
+static void assert_same_program(const mp2_program *a, const mp2_program *b)
+{
+    assert_int_equal(a->version, b->version);
+    assert_int_equal(a->n, b->n);
+    for (size_t i = 0; i < a->n; i++) {
+        assert_memory_equal(&a->code[i], &b->code[i], sizeof a->code[i]);
+        if (a->comment[i] || b->comment[i]) {
+            assert_non_null(a->comment[i]);
+            assert_non_null(b->comment[i]);
+            assert_string_equal(a->comment[i], b->comment[i]);
+        }
+    }
+    assert_int_equal(a->nlabels, b->nlabels);
+    for (size_t i = 0; i < a->nlabels; i++) {
+        assert_string_equal(a->labels[i].name, b->labels[i].name);
+        assert_int_equal(a->labels[i].pc, b->labels[i].pc);
+    }
+    assert_int_equal(a->nnames, b->nnames);
+    for (size_t i = 0; i < a->nnames; i++)
+        assert_string_equal(a->names[i], b->names[i]);
+    assert_int_equal(a->machine_pes, b->machine_pes);
+    assert_int_equal(a->machine_pmem, b->machine_pmem);
+    assert_int_equal(a->pmem.present, b->pmem.present);
+    if (a->pmem.present) {
+        assert_string_equal(a->pmem.file, b->pmem.file);
+        assert_int_equal(a->pmem.pes, b->pmem.pes);
+        assert_int_equal(a->pmem.bytes, b->pmem.bytes);
+        assert_int_equal(a->pmem.crc32, b->pmem.crc32);
+    }
+    assert_int_equal(a->output.present, b->output.present);
+    assert_int_equal(a->output.width, b->output.width);
+    assert_int_equal(a->output.height, b->output.height);
+    assert_int_equal(a->output.addr, b->output.addr);
+    assert_int_equal(a->output.type, b->output.type);
+    assert_int_equal(a->output.tile_w, b->output.tile_w);
+    assert_int_equal(a->output.tile_h, b->output.tile_h);
+    assert_int_equal(a->nmeta, b->nmeta);
+    for (size_t i = 0; i < a->nmeta; i++) {
+        assert_string_equal(a->meta[i].key, b->meta[i].key);
+        assert_string_equal(a->meta[i].value, b->meta[i].value);
+    }
+}
+
+static void round_trip(const mp2_program *p)
+{
+    char *text = NULL;
+    size_t n = 0;
+    FILE *fp = open_memstream(&text, &n);
+    assert_int_equal(trace_write(p, fp), 0);
+    fclose(fp);
+    mp2_program q;
+    assert_int_equal(trace_parse(&q, p->path, text, n), 0);
+    assert_same_program(p, &q);
+    /* The canonical form is a fixed point: writing it again gives the same bytes. */
+    char *text2 = NULL;
+    size_t n2 = 0;
+    fp = open_memstream(&text2, &n2);
+    assert_int_equal(trace_write(&q, fp), 0);
+    fclose(fp);
+    assert_int_equal(n, n2);
+    assert_memory_equal(text, text2, n);
+    free(text);
+    free(text2);
+    trace_free(&q);
+}
+
+static void test_example_round_trip(void **state)
+{
+    (void)state;
+    mp2_program p;
+    assert_int_equal(trace_load(&p, "traces/example.trace"), 0);
+    assert_true(p.n > 50);
+    assert_int_equal(p.machine_pes, 1024);
+    assert_string_equal(trace_meta(&p, "title"), "every instruction class");
+    round_trip(&p);
+    /* Its image loads and matches the directive. */
+    mp2_pmem_image img;
+    assert_int_equal(trace_load_pmem(&p, &img), 0);
+    assert_int_equal(img.pes, 1024);
+    assert_int_equal(img.bytes, 64);
+    /* --fill index: word w of PE p holds p * 65536 + w */
+    uint32_t w;
+    memcpy(&w, img.data + 7 * 64 + 12, 4);
+    assert_int_equal(w, 7u * 65536u + 3u);
+    pmem_free(&img);
+    trace_free(&p);
+}
+
+static void test_every_class_in_example(void **state)
+{
+    (void)state;
+    mp2_program p;
+    assert_int_equal(trace_load(&p, "traces/example.trace"), 0);
+    int seen[CLASS_COUNT] = {0};
+    for (size_t i = 0; i < p.n; i++)
+        seen[mp2_ops[p.code[i].op].cls] = 1;
+    for (int c = 0; c < CLASS_COUNT; c++)
+        if (!seen[c])
+            fail_msg("example.trace has no instruction of class %s", mp2_class_names[c]);
+    trace_free(&p);
+}
+
+/* A program built in memory with odd values: quoted meta, labels at the end, every field. */
+static void test_built_program_round_trip(void **state)
+{
+    (void)state;
+    mp2_program p;
+    trace_init(&p, "built.trace");
+    p.machine_pes = 4096;
+    p.machine_pmem = 65536;
+    p.machine_line = 1;
+    p.pmem.present = 1;
+    p.pmem.file = mp2_strdup("data with space.pmem");
+    p.pmem.pes = 4096;
+    p.pmem.bytes = 100;
+    p.pmem.crc32 = 0xdeadbeef;
+    p.output = (mp2_output){1, 64, 64, 128, PIX_F32, 1, 1, 0};
+    trace_add_meta(&p, "alg", "wto");
+    trace_add_meta(&p, "note", "has \"quotes\"; and a semicolon");
+    trace_add_meta(&p, "empty", "");
+    for (unsigned k = 0; k < 200; k++) {
+        mp2_insn in = {(uint8_t)(k % OP_COUNT), {0, 0, 0, 0}, 0};
+        unsigned slot = 0;
+        for (const char *f = mp2_ops[in.op].format; *f; f++) {
+            if (strchr("srdm", *f))
+                in.a[slot] = (uint8_t)((k + slot) % isa_slot_limit(*f)), slot++;
+            else if (*f == 'i')
+                in.imm = (uint32_t)(k * 1000003u);
+            else if (*f == 'f') {
+                float v = (float)k / 3.0f;
+                memcpy(&in.imm, &v, sizeof v);
+            } else if (*f == 'l')
+                in.imm = k % 7 == 0 ? 200 : k / 2;
+            else if (*f == 'n')
+                in.imm = trace_intern_name(&p, k % 2 ? "warp" : "pps");
+        }
+        trace_append(&p, &in, k + 1, k % 3 ? "stage comment" : NULL);
+    }
+    for (unsigned pc = 0; pc <= 200; pc++) {
+        char name[32];
+        snprintf(name, sizeof name, "L%u", pc);
+        trace_add_label(&p, name, pc, 1);
+    }
+    round_trip(&p);
+    trace_free(&p);
+}
+
+/* ---- malformed traces ---- */
+
+typedef struct bad_case {
+    const char *name;
+    const char *text;
+    const char *message;  /* after "tinspect: FILE:" */
+} bad_case;
+
+#define HDR ".mp2trace 1\n"
+static const bad_case bad_cases[] = {
+    {"unknown opcode", HDR "    frob r1, r2\n", "2:5: unknown opcode 'frob'"},
+    {"too few operands", HDR "add r1, r2\n", "2:1: 'add' takes 3 operands (reg, reg, reg), got 2"},
+    {"too many operands", HDR "halt r1\n", "2:1: 'halt' takes 0 operands (none), got 1"},
+    {"wrong operand kind", HDR "add r1, s2, r3\n",
+     "2:9: operand 2 of 'add': expected a PE register r0..r63, got 's2'"},
+    {"acu register expected", HDR "sadd s1, s2, r3\n",
+     "2:14: operand 3 of 'sadd': expected an ACU register s0..s63, got 'r3'"},
+    {"register out of range", HDR "mov r64, r1\n", "2:5: register 'r64' out of range (r0..r63)"},
+    {"bad integer", HDR "li r1, 12abc\n",
+     "2:8: operand 2 of 'li': expected a 32-bit integer, got '12abc'"},
+    {"integer too big", HDR "li r1, 4294967296\n",
+     "2:8: operand 2 of 'li': expected a 32-bit integer, got '4294967296'"},
+    {"bad float", HDR "lif r1, x1.5\n", "2:9: operand 2 of 'lif': expected a number, got 'x1.5'"},
+    {"bad direction", HDR "xget r1, r2, up, 1\n",
+     "2:14: operand 3 of 'xget': expected a direction (n ne e se s sw w nw), got 'up'"},
+    {"bad rounding mode", HDR "ftoi r1, r2, nearest\n",
+     "2:14: operand 3 of 'ftoi': expected a rounding mode (rn rz rd ru), got 'nearest'"},
+    {"undefined label", HDR "jmp nowhere\n", "2:5: undefined label 'nowhere'"},
+    {"duplicate label", HDR "a:\nhalt\na:\n", "4:1: duplicate label 'a' (first defined at line 2)"},
+    {"missing comma", HDR "add r1 r2, r3\n",
+     "2:1: 'add' takes 3 operands (reg, reg, reg), got 2"},
+    {"trailing text", HDR "jmp a b\na:\n", "2:7: unexpected text after 'jmp' operands: 'b'"},
+    {"missing header", "add r1, r2, r3\n", "1:1: missing '.mp2trace 1' header"},
+    {"empty file", "", "1:1: missing '.mp2trace 1' header (empty trace)"},
+    {"wrong version", ".mp2trace 2\n", "1:11: unsupported trace version 2 (this reads version 1)"},
+    {"header twice", HDR ".mp2trace 1\n", "2:1: '.mp2trace' given twice"},
+    {"unknown directive", HDR ".frame x=1\n", "2:1: unknown directive '.frame'"},
+    {"directive unknown key", HDR ".machine pes=1024 speed=3\n",
+     "2:19: .machine: unknown key 'speed'"},
+    {"directive bad value", HDR ".machine pes=lots\n",
+     "2:10: .machine: 'pes' must be a non-negative 32-bit integer, got 'lots'"},
+    {"directive not key=value", HDR ".meta alg\n", "2:7: expected key=value, got 'alg'"},
+    {"pmem missing key", HDR ".pmem file=a.pmem pes=4 bytes=8\n", "2:1: .pmem: missing key 'crc32'"},
+    {"pmem twice", HDR ".pmem file=a pes=1 bytes=1 crc32=0\n.pmem file=a pes=1 bytes=1 crc32=0\n",
+     "3:1: '.pmem' given twice (first at line 2)"},
+    {"output bad type", HDR ".output width=4 height=4 addr=0 type=rgb\n",
+     "2:33: .output: type must be u8 or f32, got 'rgb'"},
+    {"output bad tile", HDR ".output width=4 height=4 addr=0 tile=4\n",
+     "2:33: .output: 'tile' must be WxH (e.g. 4x4), got '4'"},
+    {"unterminated quote", HDR ".meta a=\"open\n", "2:7: unterminated quoted value for 'a'"},
+    {"garbage line", HDR "42\n", "2:1: expected an instruction or label, got '4'"},
+};
+
+static void test_bad_traces(void **state)
+{
+    (void)state;
+    for (size_t i = 0; i < sizeof bad_cases / sizeof bad_cases[0]; i++) {
+        const bad_case *c = &bad_cases[i];
+        char path[512], want[1024], cmd[1200], err[512];
+        snprintf(path, sizeof path, "%s/bad%zu.trace", tmpdir, i);
+        write_text(path, c->text);
+
+        /* Through the library: the exact message. */
+        mp2_program p;
+        mp2_set_progname("tinspect");
+        mp2_capture_errors(errbuf, sizeof errbuf);
+        int rc = trace_load(&p, path);
+        mp2_capture_errors(NULL, 0);
+        snprintf(want, sizeof want, "tinspect: %s:%s", path, c->message);
+        if (rc != -1 || strcmp(errbuf, want) != 0)
+            fail_msg("case '%s': rc %d\n  got:  %s\n  want: %s", c->name, rc, errbuf, want);
+
+        /* Through the binary: one line on stderr and exit status 2. */
+        snprintf(err, sizeof err, "%s/bad%zu.err", tmpdir, i);
+        snprintf(cmd, sizeof cmd, "%s/tinspect summary %s >/dev/null 2>%s", bin_dir(), path, err);
+        int st = system(cmd);
+        assert_true(WIFEXITED(st));
+        if (WEXITSTATUS(st) != 2)
+            fail_msg("case '%s': tinspect exited %d, want 2", c->name, WEXITSTATUS(st));
+        uint8_t *out;
+        size_t n;
+        assert_int_equal(mp2_read_file(err, &out, &n), 0);
+        snprintf(want + strlen(want), sizeof want - strlen(want), "\n");
+        if (strcmp((char *)out, want) != 0)
+            fail_msg("case '%s': stderr\n  got:  %s  want: %s", c->name, out, want);
+        free(out);
+    }
+}
+
+/* ---- .pmem images ---- */
+
+static void make_image(mp2_pmem_image *img, uint32_t pes, uint32_t bytes, int regs)
+{
+    memset(img, 0, sizeof *img);
+    img->pes = pes;
+    img->bytes = bytes;
+    img->data = mp2_malloc((size_t)pes * bytes);
+    for (size_t i = 0; i < (size_t)pes * bytes; i++)
+        img->data[i] = (uint8_t)(i * 31 + i / 7);
+    if (regs) {
+        img->regs = mp2_malloc((size_t)pes * MP2_NREGS * 4);
+        img->acu_regs = mp2_malloc(MP2_NREGS * 4);
+        for (size_t i = 0; i < (size_t)pes * MP2_NREGS; i++)
+            img->regs[i] = (uint32_t)(i * 2654435761u);
+        for (size_t i = 0; i < MP2_NREGS; i++)
+            img->acu_regs[i] = (uint32_t)i + 1000;
+    }
+}
+
+static void test_pmem_round_trip(void **state)
+{
+    (void)state;
+    for (int z = 0; z < 2; z++)
+        for (int regs = 0; regs < 2; regs++) {
+            char path[512];
+            snprintf(path, sizeof path, "%s/rt%d%d.pmem", tmpdir, z, regs);
+            mp2_pmem_image a, b;
+            make_image(&a, 64, 100, regs);
+            assert_int_equal(pmem_write(path, &a, z), 0);
+            assert_int_equal(pmem_read(path, &b), 0);
+            assert_int_equal(b.pes, 64);
+            assert_int_equal(b.bytes, 100);
+            assert_memory_equal(a.data, b.data, 6400);
+            assert_int_equal(pmem_crc(&a), pmem_crc(&b));
+            if (regs) {
+                assert_non_null(b.regs);
+                assert_memory_equal(a.regs, b.regs, 64 * MP2_NREGS * 4);
+                assert_memory_equal(a.acu_regs, b.acu_regs, MP2_NREGS * 4);
+            } else {
+                assert_null(b.regs);
+            }
+            pmem_free(&a);
+            pmem_free(&b);
+        }
+}
+
+static void put32(uint8_t *b, uint32_t v)
+{
+    for (int i = 0; i < 4; i++)
+        b[i] = (uint8_t)(v >> (8 * i));
+}
+
+typedef enum { MUT_TRUNC_HDR, MUT_MAGIC, MUT_VERSION, MUT_HDRCRC, MUT_TRUNC_DATA, MUT_DATACRC,
+               MUT_ZLIB, MUT_TRAILING } mutation;
+
+/* Write a valid image then damage it; returns the path. */
+static void damaged(const char *path, mutation m, int zlib)
+{
+    mp2_pmem_image a;
+    make_image(&a, 16, 32, 0);
+    assert_int_equal(pmem_write(path, &a, zlib), 0);
+    pmem_free(&a);
+    uint8_t *f;
+    size_t n;
+    assert_int_equal(mp2_read_file(path, &f, &n), 0);
+    switch (m) {
+    case MUT_TRUNC_HDR: n = 20; break;
+    case MUT_MAGIC: f[0] = 'X'; break;
+    case MUT_VERSION: put32(f + 8, 9); put32(f + 36, mp2_crc32(f, 36)); break;
+    case MUT_HDRCRC: f[12] ^= 1; break;
+    case MUT_TRUNC_DATA: n -= 5; break;
+    case MUT_DATACRC: f[n - 1] ^= 0x40; break;
+    case MUT_ZLIB: f[45] ^= 0xff; f[46] ^= 0x55; break;
+    case MUT_TRAILING: f = mp2_realloc(f, n + 3); memset(f + n, 0, 3); n += 3; break;
+    }
+    FILE *fp = fopen(path, "wb");
+    assert_non_null(fp);
+    fwrite(f, 1, n, fp);
+    fclose(fp);
+    free(f);
+}
+
+typedef struct bad_pmem {
+    mutation m;
+    int zlib;
+    const char *message;  /* after "tinspect: PATH: " */
+} bad_pmem;
+
+static const bad_pmem bad_pmems[] = {
+    {MUT_TRUNC_HDR, 0, "truncated header (20 bytes, a .pmem header is 40)"},
+    {MUT_MAGIC, 0, "not a .pmem file (bad magic)"},
+    {MUT_VERSION, 0, "unsupported .pmem version 9 (this reads version 1)"},
+    {MUT_HDRCRC, 0, "corrupt header (header checksum mismatch)"},
+    {MUT_TRUNC_DATA, 0, "truncated: header says 512 payload bytes, file has 507"},
+    {MUT_TRAILING, 0, "3 bytes of trailing garbage after the payload"},
+    {MUT_DATACRC, 0, "checksum mismatch: data has CRC-32 0x"},
+    {MUT_ZLIB, 1, "corrupt compressed data"},
+};
+
+static void test_bad_pmem(void **state)
+{
+    (void)state;
+    for (size_t i = 0; i < sizeof bad_pmems / sizeof bad_pmems[0]; i++) {
+        char path[512], want[1024];
+        snprintf(path, sizeof path, "%s/bad%zu.pmem", tmpdir, i);
+        damaged(path, bad_pmems[i].m, bad_pmems[i].zlib);
+        mp2_pmem_image img;
+        mp2_set_progname("tinspect");
+        mp2_capture_errors(errbuf, sizeof errbuf);
+        int rc = pmem_read(path, &img);
+        mp2_capture_errors(NULL, 0);
+        snprintf(want, sizeof want, "tinspect: %s: %s", path, bad_pmems[i].message);
+        if (rc != -1 || strncmp(errbuf, want, strlen(want)) != 0)
+            fail_msg("pmem case %zu: rc %d\n  got:  %s\n  want: %s", i, rc, errbuf, want);
+    }
+}
+
+/* The directive and the image must agree: PE count, bytes per PE, checksum; each through the
+ * binary too (exit 2). */
+static void test_pmem_directive_mismatch(void **state)
+{
+    (void)state;
+    char ppath[512], tpath[512];
+    mp2_pmem_image a;
+    make_image(&a, 16, 32, 0);
+    snprintf(ppath, sizeof ppath, "%s/img.pmem", tmpdir);
+    assert_int_equal(pmem_write(ppath, &a, 1), 0);
+    uint32_t crc = pmem_crc(&a);
+    pmem_free(&a);
+    struct {
+        uint32_t pes, bytes, crc;
+        const char *msg;
+    } cases[] = {
+        {16, 32, crc, NULL},
+        {1024, 32, crc, "2: .pmem says 1024 PEs but %s holds 16"},
+        {16, 64, crc, "2: .pmem says 64 bytes per PE but %s holds 32"},
+        {16, 32, crc ^ 1u, "2: checksum mismatch: %s has CRC-32 0x"},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        char text[256], want[1024], fmt[256], cmd[1200];
+        snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=img.pmem pes=%u bytes=%u crc32=0x%08x\nhalt\n",
+                 cases[i].pes, cases[i].bytes, cases[i].crc);
+        snprintf(tpath, sizeof tpath, "%s/mm%zu.trace", tmpdir, i);
+        write_text(tpath, text);
+        mp2_program p;
+        mp2_pmem_image img;
+        assert_int_equal(trace_load(&p, tpath), 0);
+        mp2_set_progname("tinspect");
+        mp2_capture_errors(errbuf, sizeof errbuf);
+        int rc = trace_load_pmem(&p, &img);
+        mp2_capture_errors(NULL, 0);
+        trace_free(&p);
+        snprintf(cmd, sizeof cmd, "%s/tinspect summary %s >/dev/null 2>&1", bin_dir(), tpath);
+        int st = system(cmd);
+        assert_true(WIFEXITED(st));
+        if (!cases[i].msg) {
+            assert_int_equal(rc, 0);
+            assert_int_equal(WEXITSTATUS(st), 0);
+            pmem_free(&img);
+            continue;
+        }
+        assert_int_equal(rc, -1);
+        assert_int_equal(WEXITSTATUS(st), 2);
+        snprintf(fmt, sizeof fmt, "tinspect: %%s:%s", cases[i].msg);
+        snprintf(want, sizeof want, fmt, tpath, ppath);
+        if (strncmp(errbuf, want, strlen(want)) != 0)
+            fail_msg("mismatch case %zu:\n  got:  %s\n  want: %s", i, errbuf, want);
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_example_round_trip),
+        cmocka_unit_test(test_every_class_in_example),
+        cmocka_unit_test(test_built_program_round_trip),
+        cmocka_unit_test(test_bad_traces),
+        cmocka_unit_test(test_pmem_round_trip),
+        cmocka_unit_test(test_bad_pmem),
+        cmocka_unit_test(test_pmem_directive_mismatch),
+    };
+    return cmocka_run_group_tests_name("trace", tests, setup, teardown);
+}
