@@ -21,7 +21,7 @@ PROGS    := $(BIN)/mp2sim $(BIN)/pwarp $(BIN)/tinspect
 TEST_SRC := $(wildcard tests/test_*.c)
 TESTS    := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 
-.PHONY: all test asan clean run bench data traces fuzz isadoc
+.PHONY: all test asan clean run bench data fuzz isadoc
 all: $(PROGS)
 
 $(BUILD)/%.o: %.c
@@ -65,11 +65,23 @@ bench: all
 data:
 	bash tools/fetch-data.sh data
 
+# Coverage-guided fuzzing of the trace and .pmem parsers with clang's libFuzzer, seeded with
+# the committed traces; FUZZ_SECONDS per run (default 60).  Crashes are saved in build-fuzz/.
+FUZZ_SECONDS ?= 60
+fuzz:
+	@mkdir -p build-fuzz/corpus
+	clang -std=c11 -g -O1 -fsanitize=fuzzer,address,undefined -D_POSIX_C_SOURCE=200809L -Iinclude \
+	    -o build-fuzz/fuzz_trace tests/fuzz/fuzz_trace.c sim/trace.c sim/isa.c sim/util.c \
+	    $(LDLIBS)
+	@for f in traces/*.trace; do (printf '\000'; cat "$$f") > build-fuzz/corpus/$$(basename $$f); done
+	@for f in traces/*.pmem; do [ -f "$$f" ] && (printf '\001'; cat "$$f") > build-fuzz/corpus/$$(basename $$f); done; true
+	cd build-fuzz && ./fuzz_trace -max_total_time=$(FUZZ_SECONDS) -max_len=65536 corpus
+
 # Regenerate the README's ISA table from include/mp2/isa.def (a test checks it is current).
 isadoc: $(BIN)/tinspect
 	bash tools/isadoc.sh $(BIN)
 
 clean:
-	rm -rf build build-asan bin
+	rm -rf build build-asan build-fuzz bin
 
 -include $(shell find $(BUILD) -name '*.d' 2>/dev/null)

@@ -841,13 +841,10 @@ void pmem_free(mp2_pmem_image *img)
     memset(img, 0, sizeof *img);
 }
 
-int pmem_read(const char *path, mp2_pmem_image *img)
+int pmem_parse(const uint8_t *file, size_t n, const char *path, mp2_pmem_image *img)
 {
-    uint8_t *file = NULL, *raw = NULL;
-    size_t n;
+    uint8_t *raw = NULL;
     memset(img, 0, sizeof *img);
-    if (mp2_read_file(path, &file, &n) != 0)
-        return -1;
     if (n < MP2_PMEM_HEADER) {
         mp2_error("%s: truncated header (%zu bytes, a .pmem header is %d)", path, n,
                   MP2_PMEM_HEADER);
@@ -925,12 +922,22 @@ int pmem_read(const char *path, mp2_pmem_image *img)
             img->acu_regs[i] = rd32(raw + mem + 4 * (rn + i));
         img->data = mp2_realloc(raw, mem);
     }
-    free(file);
     return 0;
 out_free:
     free(raw);
-    free(file);
     return -1;
+}
+
+int pmem_read(const char *path, mp2_pmem_image *img)
+{
+    uint8_t *file;
+    size_t n;
+    memset(img, 0, sizeof *img);
+    if (mp2_read_file(path, &file, &n) != 0)
+        return -1;
+    int rc = pmem_parse(file, n, path, img);
+    free(file);
+    return rc;
 }
 
 int pmem_write(const char *path, const mp2_pmem_image *img, int compress)

@@ -458,6 +458,54 @@ static void test_pmem_directive_mismatch(void **state)
     }
 }
 
+/* Robustness: thousands of mutated copies of the example (byte flips, insertions, cuts) must
+ * each either parse or fail with one message, never crash (run under ASan by make asan). */
+static void test_mutations_never_crash(void **state)
+{
+    (void)state;
+    uint8_t *orig;
+    size_t n;
+    assert_int_equal(mp2_read_file("traces/example.trace", &orig, &n), 0);
+    char *buf = mp2_malloc(n + 64);
+    uint32_t x = 12345;
+    static const char alphabet[] = " \t\n,;:.=\"-0123456789xrsabcdefghijklmnopqrstuvwxyz\0\xff";
+    int parsed = 0, rejected = 0;
+    mp2_capture_errors(errbuf, sizeof errbuf);
+    for (int iter = 0; iter < 3000; iter++) {
+        size_t len = n;
+        memcpy(buf, orig, n);
+        int edits = 1 + iter % 4;
+        for (int e = 0; e < edits; e++) {
+            x ^= x << 13, x ^= x >> 17, x ^= x << 5;
+            size_t at = x % (len ? len : 1);
+            char c = alphabet[(x >> 8) % (sizeof alphabet - 1)];
+            switch ((x >> 20) % 3) {
+            case 0: buf[at] = c; break;
+            case 1: len = at; break; /* truncate */
+            default:
+                if (len + 1 < n + 64) {
+                    memmove(buf + at + 1, buf + at, len - at);
+                    buf[at] = c;
+                    len++;
+                }
+            }
+        }
+        mp2_program p;
+        if (trace_parse(&p, "mut.trace", buf, len) == 0) {
+            parsed++;
+            trace_free(&p);
+        } else {
+            rejected++;
+            assert_non_null(strstr(errbuf, "mut.trace:"));
+        }
+    }
+    mp2_capture_errors(NULL, 0);
+    assert_true(parsed > 0);
+    assert_true(rejected > 0);
+    free(buf);
+    free(orig);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -468,6 +516,7 @@ int main(void)
         cmocka_unit_test(test_pmem_round_trip),
         cmocka_unit_test(test_bad_pmem),
         cmocka_unit_test(test_pmem_directive_mismatch),
+        cmocka_unit_test(test_mutations_never_crash),
     };
     return cmocka_run_group_tests_name("trace", tests, setup, teardown);
 }

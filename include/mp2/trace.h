@@ -129,6 +129,8 @@ int trace_save(const mp2_program *p, const char *path);
  * check it against the directive's PE count, size and CRC.  0 or -1. */
 int trace_load_pmem(const mp2_program *p, mp2_pmem_image *img);
 int pmem_read(const char *path, mp2_pmem_image *img);
+/* Parse an image held in memory (path is used in messages only). */
+int pmem_parse(const uint8_t *file, size_t n, const char *path, mp2_pmem_image *img);
 /* Write an image atomically; compress selects zlib.  Registers are written if img->regs. */
 int pmem_write(const char *path, const mp2_pmem_image *img, int compress);
 void pmem_free(mp2_pmem_image *img);
