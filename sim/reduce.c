@@ -4,9 +4,10 @@
  * Timing: cost.reduce + reduce.setup + reduce.step * ceil(log2(pes)) for a reduction;
  *         cost.scan + reduce.setup + 2 * scan.step * ceil(log2(pes)) for a scan (up and down
  *         sweeps).
- * f32 sums are computed as a pairwise tree over PE numbers: leaves are the active PEs in PE
- * order, inactive PEs are absent (not +0), so the result does not depend on anything but the
- * active values and their positions. */
+ * f32 sums are a pairwise tree over PE positions: level 1 combines PEs 2k and 2k+1, level 2
+ * the pairs, and so on; an inactive PE is an absent leaf (not +0), so a pair with one active
+ * member passes it up unchanged.  The result depends only on the active values and their PE
+ * numbers. */
 #include <math.h>
 #include <string.h>
 

@@ -1,0 +1,220 @@
+/* test_router.c — the global router: exact delivery of a random permutation of 16K PEs, the
+ * number of rounds for hand-computable patterns (identity, all-to-one, a known port conflict),
+ * collisions and their deterministic winner, fetches, and out-of-range destinations. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <stdlib.h>
+
+#include "mp2/net.h"
+#include "mp2/util.h"
+#include "testutil.h"
+
+typedef struct rig {
+    mp2_machine m;
+    mp2_net *n;
+    uint32_t *dest, *val, *out;
+    uint8_t *act;
+} rig;
+
+static void rig_init(rig *r, uint32_t nx, uint32_t ny)
+{
+    test_machine(&r->m, nx, ny);
+    r->n = net_new(&r->m);
+    r->dest = mp2_calloc(r->m.pes, 4);
+    r->val = mp2_calloc(r->m.pes, 4);
+    r->out = mp2_calloc(r->m.pes, 4);
+    r->act = mp2_calloc(r->m.pes, 1);
+    for (uint32_t p = 0; p < r->m.pes; p++) {
+        r->act[p] = 1;
+        r->val[p] = p * 7u + 1u;
+        r->out[p] = 0xdeadu;
+    }
+}
+
+static void rig_free(rig *r)
+{
+    net_free(r->n);
+    free(r->dest);
+    free(r->val);
+    free(r->out);
+    free(r->act);
+}
+
+/* Cluster (router port) of PE p on an nx-wide grid with 4x4 clusters. */
+static uint32_t port(const mp2_machine *m, uint32_t p)
+{
+    return (p / m->nxproc / 4) * (m->nxproc / 4) + (p % m->nxproc) / 4;
+}
+
+static uint64_t round_cost(const mp2_machine *m) { return m->router_setup + 32; }
+
+static void test_identity_16_rounds(void **state)
+{
+    (void)state;
+    rig r;
+    rig_init(&r, 128, 128);
+    for (uint32_t p = 0; p < r.m.pes; p++)
+        r.dest[p] = p;
+    mp2_netstats st = {0};
+    uint64_t cyc;
+    uint32_t bad;
+    assert_int_equal(rtr_send(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
+    assert_int_equal(st.router_rounds, 16); /* one per PE of a cluster */
+    assert_int_equal(st.router_conflicts, 0);
+    assert_int_equal(st.router_collisions, 0);
+    assert_int_equal(cyc, r.m.cost[CLASS_RSEND] + 16 * round_cost(&r.m));
+    for (uint32_t p = 0; p < r.m.pes; p++)
+        assert_int_equal(r.out[p], r.val[p]);
+    rig_free(&r);
+}
+
+static void test_random_permutation_16k(void **state)
+{
+    (void)state;
+    rig r;
+    rig_init(&r, 128, 128);
+    uint32_t x = 2024;
+    for (uint32_t p = 0; p < r.m.pes; p++)
+        r.dest[p] = p;
+    for (uint32_t p = r.m.pes - 1; p > 0; p--) { /* Fisher-Yates */
+        uint32_t j = test_rand(&x) % (p + 1);
+        uint32_t t = r.dest[p];
+        r.dest[p] = r.dest[j];
+        r.dest[j] = t;
+    }
+    mp2_netstats st = {0};
+    uint64_t cyc;
+    uint32_t bad;
+    assert_int_equal(rtr_send(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
+    uint8_t *got = mp2_calloc(r.m.pes, 1);
+    for (uint32_t p = 0; p < r.m.pes; p++) {
+        assert_int_equal(r.out[r.dest[p]], r.val[p]); /* arrived at its destination */
+        got[r.dest[p]]++;
+    }
+    for (uint32_t p = 0; p < r.m.pes; p++)
+        assert_int_equal(got[p], 1); /* every value arrives exactly once */
+    assert_int_equal(st.router_collisions, 0);
+    assert_int_equal(st.router_words, r.m.pes);
+    assert_true(st.router_rounds >= 16);  /* at least one per PE of a cluster */
+    assert_true(st.router_conflicts > 0); /* a random pattern does collide at ports */
+    assert_int_equal(cyc, r.m.cost[CLASS_RSEND] + st.router_rounds * round_cost(&r.m));
+    free(got);
+    rig_free(&r);
+}
+
+static void test_all_to_one(void **state)
+{
+    (void)state;
+    rig r;
+    rig_init(&r, 32, 32);
+    for (uint32_t p = 0; p < r.m.pes; p++)
+        r.dest[p] = 0;
+    mp2_netstats st = {0};
+    uint64_t cyc;
+    uint32_t bad;
+    assert_int_equal(rtr_send(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
+    assert_int_equal(st.router_rounds, 1024);      /* one round per sender */
+    assert_int_equal(st.router_collisions, 1023);  /* 1023 senders lose the register */
+    assert_int_equal(r.out[0], r.val[0]);          /* the lowest-numbered sender wins */
+    assert_int_equal(r.out[1], 0xdeadu);
+    rig_free(&r);
+}
+
+/* Clusters 0 and 1 both send all 16 of their PEs to distinct PEs of cluster 2: the destination
+ * port takes one connection a round; port 0 wins the first 16 rounds (lower port number),
+ * port 1 loses each of them, then sends in the next 16.  32 rounds, 16 conflicts. */
+static void test_known_port_conflict(void **state)
+{
+    (void)state;
+    rig r;
+    rig_init(&r, 32, 32);
+    uint32_t c2[16], k = 0;
+    for (uint32_t p = 0; p < r.m.pes; p++)
+        if (port(&r.m, p) == 2)
+            c2[k++] = p;
+    assert_int_equal(k, 16);
+    uint32_t i0 = 0, i1 = 0;
+    for (uint32_t p = 0; p < r.m.pes; p++) {
+        r.act[p] = 0;
+        if (port(&r.m, p) == 0) {
+            r.act[p] = 1;
+            r.dest[p] = c2[i0++ % 16];
+        } else if (port(&r.m, p) == 1) {
+            r.act[p] = 1;
+            r.dest[p] = c2[i1++ % 16];
+        }
+    }
+    mp2_netstats st = {0};
+    uint64_t cyc;
+    uint32_t bad;
+    assert_int_equal(rtr_send(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
+    assert_int_equal(st.router_rounds, 32);
+    assert_int_equal(st.router_conflicts, 16);
+    assert_int_equal(st.router_collisions, 16); /* each cluster-2 PE gets two senders */
+    rig_free(&r);
+}
+
+static void test_collision_winner(void **state)
+{
+    (void)state;
+    rig r;
+    rig_init(&r, 32, 32);
+    for (uint32_t p = 0; p < r.m.pes; p++)
+        r.act[p] = 0;
+    r.act[9] = r.act[5] = r.act[700] = 1;
+    r.dest[9] = 3;
+    r.dest[5] = 3;
+    r.dest[700] = 3;
+    r.act[3] = 0; /* inactive destinations still receive */
+    mp2_netstats st = {0};
+    uint64_t cyc;
+    uint32_t bad;
+    assert_int_equal(rtr_send(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
+    assert_int_equal(r.out[3], r.val[5]);
+    assert_int_equal(st.router_collisions, 2);
+    assert_int_equal(st.router_words, 3);
+    rig_free(&r);
+}
+
+static void test_fetch_and_faults(void **state)
+{
+    (void)state;
+    rig r;
+    rig_init(&r, 32, 32);
+    for (uint32_t p = 0; p < r.m.pes; p++) {
+        r.dest[p] = (p * 37u + 11u) % 1024u;
+        r.act[p] = (uint8_t)(p % 3 != 0);
+    }
+    mp2_netstats st = {0};
+    uint64_t cyc;
+    uint32_t bad = 0;
+    /* in place: the destination column is also the source column */
+    for (uint32_t p = 0; p < r.m.pes; p++)
+        r.out[p] = r.val[p];
+    assert_int_equal(rtr_fetch(r.n, r.out, r.dest, r.out, r.act, &cyc, &bad, &st), 0);
+    for (uint32_t p = 0; p < r.m.pes; p++)
+        assert_int_equal(r.out[p], r.act[p] ? r.val[r.dest[p]] : r.val[p]);
+    r.dest[17] = 1024; /* out of range */
+    assert_int_equal(rtr_send(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), -1);
+    assert_int_equal(bad, 17);
+    r.act[17] = 0; /* inactive PEs do not send, so their destination does not matter */
+    assert_int_equal(rtr_send(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
+    rig_free(&r);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_identity_16_rounds),
+        cmocka_unit_test(test_random_permutation_16k),
+        cmocka_unit_test(test_all_to_one),
+        cmocka_unit_test(test_known_port_conflict),
+        cmocka_unit_test(test_collision_winner),
+        cmocka_unit_test(test_fetch_and_faults),
+    };
+    return cmocka_run_group_tests_name("router", tests, NULL, NULL);
+}

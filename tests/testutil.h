@@ -1,0 +1,47 @@
+/* testutil.h — small helpers shared by the cmocka tests: a machine built in code (so unit
+ * tests do not depend on the config files' values) and a deterministic random generator. */
+#ifndef MP2_TESTUTIL_H
+#define MP2_TESTUTIL_H
+
+#include <stdint.h>
+#include <string.h>
+
+#include "mp2/machine.h"
+
+/* An MP-2-like machine of nx x ny PEs, 4x4 clusters, with simple round-number costs. */
+static inline void test_machine(mp2_machine *m, uint32_t nx, uint32_t ny)
+{
+    memset(m, 0, sizeof *m);
+    strcpy(m->name, "test");
+    m->nxproc = nx;
+    m->nyproc = ny;
+    m->pes = nx * ny;
+    m->cluster_x = m->cluster_y = 4;
+    m->clock_mhz = 12.5;
+    m->regs = 64;
+    m->pmem_bytes = 65536;
+    m->alu_bits = 32;
+    m->bcast_queue = 8;
+    m->acu_issue = 1;
+    for (int c = 0; c < CLASS_COUNT; c++)
+        m->cost[c] = (uint32_t)(c + 1);
+    m->xnet_bits_per_clock = 1;
+    m->xnet_setup = 4;
+    m->xnet_hop = 1;
+    m->router_bits_per_clock = 1;
+    m->router_setup = 8;
+    m->router_stages = 3;
+    m->reduce_setup = 6;
+    m->reduce_step = 2;
+    m->scan_step = 3;
+}
+
+static inline uint32_t test_rand(uint32_t *x)
+{
+    *x ^= *x << 13;
+    *x ^= *x >> 17;
+    *x ^= *x << 5;
+    return *x;
+}
+
+#endif
