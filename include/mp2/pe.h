@@ -1,0 +1,40 @@
+/* pe.h — the PE array's state: registers and PE memory in structure-of-arrays layout, the
+ * E-bit and the enable stack.  A plural instruction is one loop over PEs (sim/pe.c); the
+ * handlers themselves are declared in mp2/sim.h, one per isa.def row. */
+#ifndef MP2_PE_H
+#define MP2_PE_H
+
+#include <stdint.h>
+
+#include "mp2/machine.h"
+
+/* The enable stack is MP2_ENABLE_DEPTH levels deep: one bit per level per PE. */
+enum { MP2_ENABLE_DEPTH = 64 };
+
+typedef struct mp2_pe {
+    uint32_t pes;          /* number of PEs */
+    uint32_t nx, ny;       /* grid: PE p sits at column p % nx, row p / nx */
+    uint32_t pmem_bytes;   /* bytes of PMEM per PE */
+    uint32_t *reg;         /* register columns: r of PE p at reg[r * pes + p] */
+    uint8_t *pmem;         /* PE-major memory: byte a of PE p at pmem[p * pmem_bytes + a] */
+    uint8_t *active;       /* E-bit per PE, 0 or 1 (what the networks read) */
+    uint32_t *mask;        /* the same as a word mask, 0 or 0xffffffff (for blends) */
+    uint64_t *estack;      /* saved E-bits per PE: bit 0 is the top of the stack */
+    uint64_t kinds;        /* per level, 1 = pushed by if, 0 = pushed by all; bit 0 is the top */
+    uint32_t depth;        /* enable-stack depth (the same on every PE) */
+    uint32_t nactive;      /* PEs with E set */
+    uint32_t *hw;          /* PMEM high-water mark per PE: 1 + highest byte touched, 0 if none */
+    uint64_t div_by_zero;  /* integer divisions by zero in active PEs */
+} mp2_pe;
+
+/* Allocate for machine m; every PE active, registers and memory zero. */
+void pe_init(mp2_pe *pe, const mp2_machine *m);
+void pe_free(mp2_pe *pe);
+/* Register column r. */
+static inline uint32_t *pe_col(mp2_pe *pe, unsigned r) { return pe->reg + (size_t)r * pe->pes; }
+/* Copy an initial memory image in (bytes per PE may be less than pmem_bytes). */
+void pe_load_image(mp2_pe *pe, const uint8_t *data, uint32_t pes, uint32_t bytes);
+/* Recompute mask and nactive from active[] (after the enable state changes). */
+void pe_update_mask(mp2_pe *pe);
+
+#endif

@@ -1,0 +1,50 @@
+/* profile.h — the per-instruction profile (mp2sim --profile FILE.prof), written by the
+ * simulator and read by tinspect.
+ *
+ * Format: tab-separated text.  Lines starting with '#' are metadata; the first is
+ * "# mp2prof 1", then "# key=value ..." with trace, machine, pes, cycles (the whole run) and
+ * clock_mhz.  Then a header row naming the columns and one row per static instruction, in pc
+ * order:
+ *   pc line opcode executions cycles active_pe_sum masked_pe_cycles comm_cycles
+ *   router_rounds router_conflicts
+ * cycles is what the instruction occupied its unit (the array for plural instructions, the
+ * ACU for singular ones); comm_cycles the network share of it.  The reader finds columns by
+ * their header names, so columns may be added. */
+#ifndef MP2_PROFILE_H
+#define MP2_PROFILE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "mp2/stats.h"
+
+enum { MP2_PROF_VERSION = 1 };
+
+typedef struct mp2_profrow {
+    uint32_t pc, line;
+    char opcode[16];
+    mp2_pcstat s;
+} mp2_profrow;
+
+typedef struct mp2_profile {
+    char trace[512];
+    char machine[64];
+    uint32_t pes;
+    uint64_t cycles;      /* the whole run */
+    double clock_mhz;
+    mp2_profrow *rows;    /* in pc order */
+    size_t n;
+} mp2_profile;
+
+struct mp2_sim;
+/* Write the profile of a finished run, atomically.  0 or -1. */
+int prof_write(const struct mp2_sim *s, const char *path);
+/* Read a profile; errors are "file:line: what".  0 or -1. */
+int prof_read(const char *path, mp2_profile *pf);
+void prof_free(mp2_profile *pf);
+
+/* tinspect verbs (tools/tinspect_prof.c); argv[0] is the verb.  Return the exit status. */
+int tinspect_annotate(int argc, char **argv);
+int tinspect_hot(int argc, char **argv);
+
+#endif

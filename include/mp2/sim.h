@@ -1,0 +1,115 @@
+/* sim.h — one simulated machine running one program: the ACU and PE array agents, the
+ * broadcast queue between them, the event core that orders them, and the accounting.
+ *
+ * Execution model (DESIGN.md §3).  Instructions execute functionally in program order at the
+ * moment the ACU issues them, so results are exact whatever the timing.  Timing is separate:
+ * the ACU agent issues one instruction per EV_ACU event; plural ones enter the broadcast
+ * queue (at most bcast_queue waiting) with the cycles they will occupy the array; the array
+ * agent takes them in order, one EV_ARRAY event per instruction.  The ACU waits when the
+ * queue is full and when a reduction writes one of its registers (until the array has
+ * finished everything before it and the reduction itself).  Region markers travel through
+ * the queue too, so a region's time is the time the array spends between them. */
+#ifndef MP2_SIM_H
+#define MP2_SIM_H
+
+#include <stdint.h>
+
+#include "mp2/acu.h"
+#include "mp2/event.h"
+#include "mp2/machine.h"
+#include "mp2/net.h"
+#include "mp2/pe.h"
+#include "mp2/stats.h"
+#include "mp2/trace.h"
+
+/* A broadcast-queue entry. */
+typedef enum mp2_qkind { Q_PLURAL, Q_BEGIN, Q_END } mp2_qkind;
+typedef struct mp2_qent {
+    uint64_t cycles;    /* array occupancy (Q_PLURAL) */
+    uint32_t pc;
+    uint16_t kind;      /* mp2_qkind */
+    uint16_t wake_acu;  /* the ACU waits for this one's completion */
+    uint32_t active;    /* active PEs when it executed (Q_PLURAL); region index (markers) */
+} mp2_qent;
+
+/* A region open in simulated time (array side). */
+typedef struct mp2_rframe {
+    uint32_t region;
+    uint32_t traced;    /* its begin went into the timeline */
+    uint64_t begin;
+    uint64_t child;     /* cycles of directly nested regions */
+} mp2_rframe;
+
+enum { MP2_REGION_DEPTH = 256, MP2_FAULT_MSG = 512 };
+
+typedef struct mp2_sim {
+    const mp2_machine *m;
+    const mp2_program *prog;
+    mp2_evq evq;
+    mp2_acu acu;
+    mp2_pe pe;
+    mp2_net *net;
+    mp2_stats st;
+    /* broadcast queue: a ring, grown as needed (markers do not count toward the depth) */
+    mp2_qent *q;
+    uint32_t qcap, qhead, qlen, qplural;
+    /* array agent */
+    int array_busy;
+    mp2_qent cur;            /* what the array is executing */
+    /* regions: issue side (program order, for counters) and time side (array) */
+    uint32_t *ropen;         /* region indices open at issue, innermost last */
+    uint32_t nropen;
+    uint8_t *ris_open;       /* per region: open at issue */
+    mp2_rframe *rtime;
+    uint32_t nrtime;
+    /* end of run */
+    int done;                /* 1: halted, -1: faulted */
+    char fault[MP2_FAULT_MSG];
+} mp2_sim;
+
+/* Set up machine m to run program p with initial memory img (may be NULL).  The image must
+ * hold exactly m->pes PEs and at most m->pmem_bytes bytes per PE.  0 or -1 (message printed;
+ * bad input). */
+int sim_init(mp2_sim *s, const mp2_machine *m, const mp2_program *p, const mp2_pmem_image *img,
+             int timeline);
+/* Check a program against a machine (register numbers, branch targets, region names,
+ * .machine and .output requirements).  0 or -1 with a message (bad input). */
+int sim_check_program(const mp2_machine *m, const mp2_program *p);
+/* Run to halt.  0 on halt; -1 on a simulated fault, whose one-line message is in s->fault
+ * (not printed). */
+int sim_run(mp2_sim *s);
+void sim_free(mp2_sim *s);
+
+/* Record a simulated fault at the instruction being issued (pc): the message gets the trace
+ * file, line and pc in front.  Returns -1. */
+int sim_fault(mp2_sim *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
+/* The frame buffer named by the program's .output, as 8-bit grey (malloc'd w*h). */
+uint8_t *sim_frame(mp2_sim *s, uint32_t *w, uint32_t *h);
+/* The end state as an image (memory up to the highest byte any PE touched or the initial
+ * image size, registers, ACU registers).  Free with pmem_free. */
+void sim_end_state(mp2_sim *s, mp2_pmem_image *img);
+
+/* The built-in spec MP-2 with pes PEs (1K, 2K, 4K, 8K or 16K); -1 for another count. */
+int machine_spec(mp2_machine *m, uint32_t pes);
+
+/* ---- one handler per isa.def row ----
+ * Each executes one instruction functionally.  *cycles holds cost.<class> on entry for ACU
+ * and PE instructions, 0 for network ones, which add the cycles their network reports (the
+ * network models include cost.<class> in them).  Returns 0, or -1 after sim_fault.
+ * Singular handlers are acu_op_<name> (sim/acu.c), plural ones pe_op_<name> (sim/pe.c); the
+ * dispatch table in sim/sim.c is generated from isa.def, so a missing handler fails the link. */
+#define MP2_EXEC_NAME(unit, name) MP2_EXEC_##unit(name)
+#define MP2_EXEC_ACU(name) acu_op_##name
+#define MP2_EXEC_PE(name) pe_op_##name
+#define MP2_EXEC_XNET(name) pe_op_##name
+#define MP2_EXEC_ROUTER(name) pe_op_##name
+#define MP2_EXEC_REDUCE(name) pe_op_##name
+typedef int (*mp2_exec_fn)(mp2_sim *s, const mp2_insn *in, uint64_t *cycles);
+#define ISA(name, fmt, unit, cls, sem) \
+    int MP2_EXEC_NAME(unit, name)(mp2_sim * s, const mp2_insn *in, uint64_t *cycles);
+#include "mp2/isa.def"
+
+extern const mp2_exec_fn mp2_exec[OP_COUNT];
+
+#endif

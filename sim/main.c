@@ -1,0 +1,156 @@
+/* main.c — bin/mp2sim: run a trace on a modelled MP-2 and report where the cycles went.
+ * Exit status: 0 halted, 1 internal error, 2 bad input (usage, config, trace, image),
+ * 3 simulated fault (the message names the PE, pc, trace line and address). */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "mp2/profile.h"
+#include "mp2/sim.h"
+#include "mp2/util.h"
+
+static const char usage[] =
+    "usage: mp2sim [--machine CFG] TRACE [--stats F.json] [--profile F.prof]\n"
+    "              [--timeline F.json] [--image F.png] [--dump F.pmem] [--quiet]\n"
+    "  --machine CFG   machine config (sim/configs/*.cfg); default: the built-in spec MP-2\n"
+    "                  with the trace's .machine pes (1K..16K), else the 16K spec machine\n"
+    "  --stats F       counters as JSON (deterministic but for its \"host\" object)\n"
+    "  --profile F     per-instruction profile, TSV (tinspect annotate / hot read it)\n"
+    "  --timeline F    Chrome trace-event JSON: regions as spans, active PEs as a counter\n"
+    "  --image F       the trace's .output frame buffer as an 8-bit grey PNG, after halt\n"
+    "  --dump F        end state: PMEM, PE registers and ACU registers, .pmem format\n"
+    "  --quiet         no summary on stdout\n"
+    "exit status: 0 halted, 1 internal error, 2 bad input, 3 simulated fault\n";
+
+static double now_seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+int main(int argc, char **argv)
+{
+    const char *machine_path = NULL, *trace_path = NULL, *stats_path = NULL;
+    const char *prof_path = NULL, *tl_path = NULL, *image_path = NULL, *dump_path = NULL;
+    int quiet = 0;
+    mp2_set_progname(argv[0]);
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        const char **opt = NULL;
+        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+            fputs(usage, stdout);
+            return MP2_EXIT_OK;
+        } else if (strcmp(a, "--quiet") == 0 || strcmp(a, "-q") == 0) {
+            quiet = 1;
+            continue;
+        } else if (strcmp(a, "--machine") == 0) {
+            opt = &machine_path;
+        } else if (strcmp(a, "--stats") == 0) {
+            opt = &stats_path;
+        } else if (strcmp(a, "--profile") == 0) {
+            opt = &prof_path;
+        } else if (strcmp(a, "--timeline") == 0) {
+            opt = &tl_path;
+        } else if (strcmp(a, "--image") == 0) {
+            opt = &image_path;
+        } else if (strcmp(a, "--dump") == 0) {
+            opt = &dump_path;
+        } else if (a[0] == '-' && a[1]) {
+            mp2_error("unknown option '%s' (try --help)", a);
+            return MP2_EXIT_INPUT;
+        } else if (!trace_path) {
+            trace_path = a;
+            continue;
+        } else {
+            mp2_error("more than one trace given ('%s', '%s')", trace_path, a);
+            return MP2_EXIT_INPUT;
+        }
+        if (i + 1 >= argc) {
+            mp2_error("%s needs an argument", a);
+            return MP2_EXIT_INPUT;
+        }
+        *opt = argv[++i];
+    }
+    if (!trace_path) {
+        fputs(usage, stderr);
+        return MP2_EXIT_INPUT;
+    }
+
+    int status = MP2_EXIT_INPUT;
+    mp2_machine m;
+    mp2_program prog;
+    mp2_pmem_image img;
+    mp2_sim sim;
+    int have_img = 0;
+    memset(&img, 0, sizeof img);
+    memset(&sim, 0, sizeof sim);
+    trace_init(&prog, trace_path);
+    if (trace_load(&prog, trace_path) != 0)
+        goto out;
+    if (machine_path) {
+        if (machine_load(&m, machine_path) != 0)
+            goto out;
+    } else if (!prog.machine_pes || machine_spec(&m, prog.machine_pes) != 0) {
+        machine_default(&m);
+    }
+    if (image_path && !prog.output.present) {
+        mp2_error("%s: --image given but the trace has no .output directive", trace_path);
+        goto out;
+    }
+    if (sim_check_program(&m, &prog) != 0)
+        goto out;
+    if (prog.pmem.present) {
+        if (trace_load_pmem(&prog, &img) != 0)
+            goto out;
+        have_img = 1;
+    }
+    if (sim_init(&sim, &m, &prog, have_img ? &img : NULL, tl_path != NULL) != 0)
+        goto out;
+    if (have_img) {
+        pmem_free(&img);
+        have_img = 0;
+    }
+
+    double t0 = now_seconds();
+    int rc = sim_run(&sim);
+    sim.st.host_seconds = now_seconds() - t0;
+    if (rc != 0) {
+        mp2_error("%s", sim.fault);
+        status = MP2_EXIT_FAULT;
+        goto out;
+    }
+    status = MP2_EXIT_OK;
+    if (sim.st.unclosed_regions)
+        mp2_error("warning: %llu region(s) still open at halt were closed there",
+                  (unsigned long long)sim.st.unclosed_regions);
+    if (stats_path && stats_write_json(&sim, stats_path) != 0)
+        status = MP2_EXIT_INTERNAL;
+    if (prof_path && prof_write(&sim, prof_path) != 0)
+        status = MP2_EXIT_INTERNAL;
+    if (tl_path && stats_write_timeline(&sim, tl_path) != 0)
+        status = MP2_EXIT_INTERNAL;
+    if (image_path) {
+        uint32_t w, h;
+        uint8_t *pix = sim_frame(&sim, &w, &h);
+        if (mp2_png_write_gray8(image_path, pix, w, h) != 0)
+            status = MP2_EXIT_INTERNAL;
+        free(pix);
+    }
+    if (dump_path) {
+        mp2_pmem_image end;
+        sim_end_state(&sim, &end);
+        if (pmem_write(dump_path, &end, 1) != 0)
+            status = MP2_EXIT_INTERNAL;
+        pmem_free(&end);
+    }
+    if (!quiet)
+        stats_print_summary(&sim, stdout);
+out:
+    if (have_img)
+        pmem_free(&img);
+    sim_free(&sim);
+    trace_free(&prog);
+    return status;
+}

@@ -1,0 +1,489 @@
+/* sim.c — the machine put together: the dispatch table generated from isa.def, the ACU and
+ * array agents, the broadcast queue between them, region markers, and the end of a run.
+ * See mp2/sim.h for the execution and timing model. */
+#include "mp2/sim.h"
+
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "mp2/util.h"
+
+const mp2_exec_fn mp2_exec[OP_COUNT] = {
+#define ISA(name, fmt, unit, cls, sem) [OP_##name] = MP2_EXEC_NAME(unit, name),
+#include "mp2/isa.def"
+};
+
+enum { EV_ACU, EV_ARRAY };
+
+/* ---- setup ---- */
+
+int sim_check_program(const mp2_machine *m, const mp2_program *p)
+{
+    const char *f = p->path ? p->path : "trace";
+    if (p->machine_pes && p->machine_pes != m->pes)
+        return mp2_error("%s:%u: trace is written for %u PEs; machine %s has %u", f,
+                         p->machine_line, p->machine_pes, m->name, m->pes);
+    if (p->machine_pmem > m->pmem_bytes)
+        return mp2_error("%s:%u: trace needs %u bytes of PMEM per PE; machine %s has %u", f,
+                         p->machine_line, p->machine_pmem, m->name, m->pmem_bytes);
+    if (p->pmem.present) {
+        if (p->pmem.pes != m->pes)
+            return mp2_error("%s:%u: .pmem image holds %u PEs; machine %s has %u", f,
+                             p->pmem.line, p->pmem.pes, m->name, m->pes);
+        if (p->pmem.bytes > m->pmem_bytes)
+            return mp2_error("%s:%u: .pmem image has %u bytes per PE; machine %s has %u", f,
+                             p->pmem.line, p->pmem.bytes, m->name, m->pmem_bytes);
+    }
+    if (p->output.present) {
+        const mp2_output *o = &p->output;
+        uint32_t px = o->type == PIX_F32 ? 4 : 1;
+        if (o->tile_w == 0 || o->tile_h == 0 || o->width == 0 || o->height == 0)
+            return mp2_error("%s:%u: .output has an empty size or tile", f, o->line);
+        if ((o->width + o->tile_w - 1) / o->tile_w > m->nxproc ||
+            (o->height + o->tile_h - 1) / o->tile_h > m->nyproc)
+            return mp2_error("%s:%u: .output %ux%u in %ux%u tiles needs more than the %ux%u "
+                             "PE grid", f, o->line, o->width, o->height, o->tile_w, o->tile_h,
+                             m->nxproc, m->nyproc);
+        if ((uint64_t)o->addr + (uint64_t)o->tile_w * o->tile_h * px > m->pmem_bytes)
+            return mp2_error("%s:%u: .output tile at address %u does not fit in %u bytes of "
+                             "PMEM", f, o->line, o->addr, m->pmem_bytes);
+    }
+    for (size_t pc = 0; pc < p->n; pc++) {
+        const mp2_insn *in = &p->code[pc];
+        uint32_t line = p->line ? p->line[pc] : 0;
+        if (isa_check(in) != 0 || in->op >= OP_COUNT)
+            return mp2_error("%s:%u: malformed instruction at pc %zu", f, line, pc);
+        const char *fmt = mp2_ops[in->op].format;
+        unsigned slot = 0;
+        for (const char *k = fmt; *k; k++) {
+            if (*k == 'r' && in->a[slot] >= m->regs)
+                return mp2_error("%s:%u: %s uses r%u; machine %s has %u PE registers", f,
+                                 line, mp2_ops[in->op].name, in->a[slot], m->name, m->regs);
+            if (*k == 's' || *k == 'r' || *k == 'd' || *k == 'm')
+                slot++;
+        }
+        char ik = isa_imm_kind((mp2_opcode)in->op);
+        if (ik == 'l' && in->imm > p->n)
+            return mp2_error("%s:%u: branch target %u is outside the program", f, line,
+                             in->imm);
+        if (ik == 'n' && in->imm >= p->nnames)
+            return mp2_error("%s:%u: region name #%u is not defined", f, line, in->imm);
+    }
+    return 0;
+}
+
+int sim_init(mp2_sim *s, const mp2_machine *m, const mp2_program *p, const mp2_pmem_image *img,
+             int timeline)
+{
+    memset(s, 0, sizeof *s);
+    if (sim_check_program(m, p) != 0)
+        return -1;
+    if (img) {
+        if (img->pes != m->pes)
+            return mp2_error("%s: PE memory image holds %u PEs; machine %s has %u",
+                             p->path ? p->path : "trace", img->pes, m->name, m->pes);
+        if (img->bytes > m->pmem_bytes)
+            return mp2_error("%s: PE memory image has %u bytes per PE; machine %s has %u",
+                             p->path ? p->path : "trace", img->bytes, m->name, m->pmem_bytes);
+    }
+    s->m = m;
+    s->prog = p;
+    ev_init(&s->evq);
+    pe_init(&s->pe, m);
+    if (img) {
+        pe_load_image(&s->pe, img->data, img->pes, img->bytes);
+        s->st.pmem_image_bytes = img->bytes;
+    }
+    s->net = net_new(m);
+    stats_init(&s->st, (uint32_t)p->n, (uint32_t)p->nnames);
+    if (img)
+        s->st.pmem_image_bytes = img->bytes;
+    s->st.tl_on = timeline;
+    s->qcap = m->bcast_queue + 16;
+    s->q = mp2_malloc(s->qcap * sizeof *s->q);
+    s->ropen = mp2_malloc(MP2_REGION_DEPTH * sizeof *s->ropen);
+    s->ris_open = mp2_calloc(p->nnames ? p->nnames : 1, 1);
+    s->rtime = mp2_malloc(MP2_REGION_DEPTH * sizeof *s->rtime);
+    return 0;
+}
+
+void sim_free(mp2_sim *s)
+{
+    if (!s->m)
+        return;
+    ev_free(&s->evq);
+    pe_free(&s->pe);
+    net_free(s->net);
+    stats_free(&s->st);
+    free(s->q);
+    free(s->ropen);
+    free(s->ris_open);
+    free(s->rtime);
+    memset(s, 0, sizeof *s);
+}
+
+int sim_fault(mp2_sim *s, const char *fmt, ...)
+{
+    char msg[MP2_FAULT_MSG - 128];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    uint32_t pc = s->acu.pc;
+    const mp2_program *p = s->prog;
+    uint32_t line = pc < p->n && p->line ? p->line[pc] : 0;
+    const char *op = pc < p->n ? mp2_ops[p->code[pc].op].name : "end";
+    snprintf(s->fault, sizeof s->fault, "%s:%u: fault at pc %u (%s): %s",
+             p->path ? p->path : "trace", line, pc, op, msg);
+    s->done = -1;
+    return -1;
+}
+
+/* ---- the broadcast queue ---- */
+
+static void q_push(mp2_sim *s, const mp2_qent *e)
+{
+    if (s->qlen == s->qcap) {
+        uint32_t ncap = s->qcap * 2;
+        mp2_qent *nq = mp2_malloc(ncap * sizeof *nq);
+        for (uint32_t i = 0; i < s->qlen; i++)
+            nq[i] = s->q[(s->qhead + i) % s->qcap];
+        free(s->q);
+        s->q = nq;
+        s->qcap = ncap;
+        s->qhead = 0;
+    }
+    s->q[(s->qhead + s->qlen) % s->qcap] = *e;
+    s->qlen++;
+    if (e->kind == Q_PLURAL)
+        s->qplural++;
+}
+
+static mp2_qent q_pop(mp2_sim *s)
+{
+    mp2_qent e = s->q[s->qhead];
+    s->qhead = (s->qhead + 1) % s->qcap;
+    s->qlen--;
+    if (e.kind == Q_PLURAL)
+        s->qplural--;
+    return e;
+}
+
+/* ---- regions, time side ---- */
+
+static void region_begin_at(mp2_sim *s, uint64_t t, uint32_t r)
+{
+    mp2_rframe *f = &s->rtime[s->nrtime++];
+    f->region = r;
+    f->begin = t;
+    f->child = 0;
+    f->traced = (uint32_t)stats_tl_begin(&s->st, t, r);
+    s->st.region[r].entries++;
+}
+
+static void region_end_at(mp2_sim *s, uint64_t t)
+{
+    mp2_rframe *f = &s->rtime[--s->nrtime];
+    uint64_t dur = t - f->begin;
+    mp2_regionstat *rs = &s->st.region[f->region];
+    rs->incl_cycles += dur;
+    rs->excl_cycles += dur - f->child;
+    if (s->nrtime > 0)
+        s->rtime[s->nrtime - 1].child += dur;
+    if (f->traced)
+        stats_tl_end(&s->st, t, f->region);
+}
+
+/* ---- the run's end ---- */
+
+static void finish(mp2_sim *s, uint64_t t)
+{
+    s->st.halt_wait += t - s->acu.halt_time;
+    while (s->nrtime > 0) {
+        s->st.unclosed_regions++;
+        region_end_at(s, t);
+    }
+    s->st.cycles = t;
+    s->acu.state = ACU_DONE;
+    s->done = 1;
+}
+
+/* ---- the array agent ---- */
+
+/* If idle, take the next plural instruction (passing markers at the current time). */
+static void array_kick(mp2_sim *s, uint64_t t)
+{
+    if (s->array_busy)
+        return;
+    while (s->qlen > 0) {
+        mp2_qent e = q_pop(s);
+        if (e.kind == Q_BEGIN) {
+            region_begin_at(s, t, e.active);
+            continue;
+        }
+        if (e.kind == Q_END) {
+            region_end_at(s, t);
+            continue;
+        }
+        s->array_busy = 1;
+        s->cur = e;
+        stats_tl_active(&s->st, t, e.active);
+        ev_push(&s->evq, t + e.cycles, EV_ARRAY, 0);
+        if (s->acu.state == ACU_WAIT_QUEUE) {
+            s->st.stall_queue += t - s->acu.block_time;
+            s->acu.state = ACU_RUN;
+            ev_push(&s->evq, t, EV_ACU, 0);
+        }
+        return;
+    }
+    if (s->acu.state == ACU_HALTED)
+        finish(s, t > s->acu.halt_time ? t : s->acu.halt_time);
+}
+
+static void array_done(mp2_sim *s, uint64_t t)
+{
+    s->array_busy = 0;
+    s->st.array_busy += s->cur.cycles;
+    if (s->cur.wake_acu) {
+        uint64_t resume = t > s->acu.result_ready ? t : s->acu.result_ready;
+        s->st.stall_result += resume - s->acu.result_ready;
+        s->acu.state = ACU_RUN;
+        ev_push(&s->evq, resume, EV_ACU, 0);
+    }
+    array_kick(s, t);
+}
+
+/* ---- the ACU agent ---- */
+
+/* Counters of one executed plural instruction, at issue (program order). */
+static void account_plural(mp2_sim *s, uint32_t pc, const mp2_insn *in, uint64_t cycles,
+                           uint32_t active, const mp2_netstats *before)
+{
+    mp2_stats *st = &s->st;
+    const uint32_t P = s->pe.pes;
+    const mp2_opinfo *oi = &mp2_ops[in->op];
+    uint64_t masked = cycles * (uint64_t)(P - active);
+    uint64_t comm = 0;
+    mp2_pcstat *ps = &st->pc[pc];
+    if (before) {
+        comm = (st->net.xnet_cycles - before->xnet_cycles) +
+               (st->net.router_cycles - before->router_cycles) +
+               (st->net.reduce_cycles - before->reduce_cycles);
+        ps->rounds += st->net.router_rounds - before->router_rounds;
+        ps->conflicts += st->net.router_conflicts - before->router_conflicts;
+    }
+    ps->executions++;
+    ps->cycles += cycles;
+    ps->active_sum += active;
+    ps->masked += masked;
+    ps->comm += comm;
+    mp2_classstat *cs = &st->cls[oi->cls];
+    cs->n++;
+    cs->cycles += cycles;
+    cs->active_sum += active;
+    cs->masked += masked;
+    cs->hist[stats_bucket(active, P)]++;
+    st->unit_n[oi->unit]++;
+    st->unit_cycles[oi->unit] += cycles;
+    st->plural++;
+    st->active_sum += active;
+    st->masked += masked;
+    for (uint32_t i = 0; i < s->nropen; i++) {
+        mp2_regionstat *rs = &st->region[s->ropen[i]];
+        rs->incl_plural++;
+        rs->incl_active += active;
+        rs->incl_masked += masked;
+        rs->incl_comm += comm;
+    }
+    if (s->nropen > 0) {
+        mp2_regionstat *rs = &st->region[s->ropen[s->nropen - 1]];
+        rs->excl_plural++;
+        rs->excl_active += active;
+        rs->excl_masked += masked;
+        rs->excl_comm += comm;
+    }
+}
+
+/* A region marker at issue: check the nesting, then send it down the queue. */
+static int issue_marker(mp2_sim *s, const mp2_insn *in, uint64_t t)
+{
+    uint32_t r = in->imm;
+    mp2_qent e = {0, s->acu.pc, Q_BEGIN, 0, r};
+    if (in->op == OP_region) {
+        if (s->ris_open[r])
+            return sim_fault(s, "region %s is already open", s->prog->names[r]);
+        if (s->nropen >= MP2_REGION_DEPTH)
+            return sim_fault(s, "regions nested more than %d deep", MP2_REGION_DEPTH);
+        s->ris_open[r] = 1;
+        s->ropen[s->nropen++] = r;
+    } else {
+        if (s->nropen == 0 || s->ropen[s->nropen - 1] != r)
+            return sim_fault(s, "endregion %s does not close the innermost open region%s%s",
+                             s->prog->names[r], s->nropen ? " " : "",
+                             s->nropen ? s->prog->names[s->ropen[s->nropen - 1]] : "");
+        s->ris_open[r] = 0;
+        s->nropen--;
+        e.kind = Q_END;
+    }
+    q_push(s, &e);
+    array_kick(s, t);
+    return 0;
+}
+
+/* Fetch, execute and issue one instruction at time t. */
+static int acu_step(mp2_sim *s, uint64_t t)
+{
+    const mp2_program *p = s->prog;
+    uint32_t pc = s->acu.pc;
+    if (pc >= p->n)
+        return sim_fault(s, "ran off the end of the program (no halt)");
+    const mp2_insn *in = &p->code[pc];
+    const mp2_opinfo *oi = &mp2_ops[in->op];
+    /* the network models charge cost.<class> themselves, within the cycles they return */
+    uint64_t cycles = oi->unit == UNIT_ACU || oi->unit == UNIT_PE ? s->m->cost[oi->cls] : 0;
+    mp2_stats *st = &s->st;
+
+    if (oi->unit == UNIT_ACU) {
+        s->acu.next_pc = pc + 1;
+        if (in->op == OP_region || in->op == OP_endregion) {
+            if (issue_marker(s, in, t) != 0)
+                return -1;
+        } else if (mp2_exec[in->op](s, in, &cycles) != 0) {
+            return -1;
+        }
+        mp2_pcstat *ps = &st->pc[pc];
+        ps->executions++;
+        ps->cycles += cycles;
+        st->singular++;
+        st->unit_n[UNIT_ACU]++;
+        st->unit_cycles[UNIT_ACU] += cycles;
+        st->cls[oi->cls].n++;
+        st->cls[oi->cls].cycles += cycles;
+        st->acu_busy += cycles;
+        if (in->op == OP_halt) {
+            s->acu.state = ACU_HALTED;
+            s->acu.halt_time = t + cycles;
+            if (!s->array_busy && s->qlen == 0)
+                finish(s, s->acu.halt_time);
+            return 0;
+        }
+        s->acu.pc = s->acu.next_pc;
+        ev_push(&s->evq, t + cycles, EV_ACU, 0);
+        return 0;
+    }
+
+    /* plural: wait for room in the broadcast queue */
+    if (s->qplural >= s->m->bcast_queue) {
+        s->acu.state = ACU_WAIT_QUEUE;
+        s->acu.block_time = t;
+        return 0;
+    }
+    uint32_t active = s->pe.nactive;
+    mp2_netstats before;
+    int net = oi->unit != UNIT_PE;
+    if (net)
+        before = st->net;
+    if (mp2_exec[in->op](s, in, &cycles) != 0)
+        return -1;
+    account_plural(s, pc, in, cycles, active, net ? &before : NULL);
+    uint64_t issue = s->m->acu_issue;
+    st->acu_busy += issue;
+    mp2_qent e = {cycles, pc, Q_PLURAL, 0, active};
+    s->acu.pc = pc + 1;
+    if (isa_writes_acu((mp2_opcode)in->op)) {
+        e.wake_acu = 1;
+        s->acu.state = ACU_WAIT_RESULT;
+        s->acu.result_ready = t + issue;
+    } else {
+        ev_push(&s->evq, t + issue, EV_ACU, 0);
+    }
+    q_push(s, &e);
+    array_kick(s, t);
+    return 0;
+}
+
+int sim_run(mp2_sim *s)
+{
+    mp2_event ev;
+    s->acu.state = ACU_RUN;
+    ev_push(&s->evq, 0, EV_ACU, 0);
+    while (!s->done && ev_pop(&s->evq, &ev) == 0) {
+        if (ev.kind == EV_ACU) {
+            if (acu_step(s, ev.time) != 0)
+                break;
+        } else {
+            array_done(s, ev.time);
+        }
+    }
+    if (s->done < 0)
+        return -1;
+    MP2_ASSERT(s->done == 1);
+    s->st.div_by_zero += s->pe.div_by_zero;
+    s->pe.div_by_zero = 0;
+    /* PMEM high water */
+    uint64_t sum = 0;
+    s->st.hw_max = 0;
+    s->st.hw_max_pe = 0;
+    s->st.hw_pes_touched = 0;
+    for (uint32_t p = 0; p < s->pe.pes; p++) {
+        uint32_t h = s->pe.hw[p];
+        sum += h;
+        if (h > s->st.hw_max) {
+            s->st.hw_max = h;
+            s->st.hw_max_pe = p;
+        }
+        s->st.hw_pes_touched += h > 0;
+    }
+    s->st.hw_mean = s->pe.pes ? (double)sum / s->pe.pes : 0;
+    return 0;
+}
+
+/* ---- results ---- */
+
+uint8_t *sim_frame(mp2_sim *s, uint32_t *w, uint32_t *h)
+{
+    const mp2_output *o = &s->prog->output;
+    MP2_ASSERT(o->present);
+    uint8_t *pix = mp2_malloc((size_t)o->width * o->height);
+    uint32_t px = o->type == PIX_F32 ? 4 : 1;
+    for (uint32_t y = 0; y < o->height; y++)
+        for (uint32_t x = 0; x < o->width; x++) {
+            uint32_t p = (y / o->tile_h) * s->pe.nx + x / o->tile_w;
+            size_t a = o->addr + ((size_t)(y % o->tile_h) * o->tile_w + x % o->tile_w) * px;
+            const uint8_t *q = s->pe.pmem + (size_t)p * s->pe.pmem_bytes + a;
+            uint8_t v;
+            if (o->type == PIX_U8) {
+                v = *q;
+            } else {
+                float f;
+                memcpy(&f, q, sizeof f);
+                f = f != f ? 0.0f : f < 0.0f ? 0.0f : f > 1.0f ? 1.0f : f;
+                v = (uint8_t)(255.0f * f + 0.5f);
+            }
+            pix[(size_t)y * o->width + x] = v;
+        }
+    *w = o->width;
+    *h = o->height;
+    return pix;
+}
+
+void sim_end_state(mp2_sim *s, mp2_pmem_image *img)
+{
+    const mp2_pe *pe = &s->pe;
+    uint32_t bytes = s->st.pmem_image_bytes;
+    for (uint32_t p = 0; p < pe->pes; p++)
+        if (pe->hw[p] > bytes)
+            bytes = pe->hw[p];
+    img->pes = pe->pes;
+    img->bytes = bytes;
+    img->data = mp2_malloc((size_t)pe->pes * bytes + 1);
+    for (uint32_t p = 0; p < pe->pes; p++)
+        memcpy(img->data + (size_t)p * bytes, pe->pmem + (size_t)p * pe->pmem_bytes, bytes);
+    img->regs = mp2_malloc((size_t)pe->pes * MP2_NREGS * sizeof *img->regs);
+    for (uint32_t r = 0; r < MP2_NREGS; r++)
+        for (uint32_t p = 0; p < pe->pes; p++)
+            img->regs[(size_t)p * MP2_NREGS + r] = pe->reg[(size_t)r * pe->pes + p];
+    img->acu_regs = mp2_malloc(MP2_NREGS * sizeof *img->acu_regs);
+    memcpy(img->acu_regs, s->acu.s, sizeof s->acu.s);
+}
