@@ -341,6 +341,7 @@ int main(int argc, char **argv)
         bal_dyn_free(&r.dyn);
         oct_free(&r.oct);
     }
+    view_free(&r.vw);
     cls_free(&r.cv);
     vol_free(&r.vol);
     return rc;

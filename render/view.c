@@ -5,6 +5,7 @@
 #include <math.h>
 
 #define MP2_PI 3.14159265358979323846
+#include <stdlib.h>
 #include <string.h>
 
 static void matmul(double a[3][3], const double b[3][3])
@@ -35,6 +36,14 @@ static void sincos_deg(double deg, double *s, double *c)
  * Rx uses (y, z), Ry uses (z, x), Rz uses (x, y). */
 static const uint8_t plane[3][2] = { { 1, 2 }, { 2, 0 }, { 0, 1 } };
 
+/* round(coef·(q − c)), halves rounded up: floor(x + 0.5) without a libm call */
+static inline int32_t shear_by(double coef, int32_t q, double c)
+{
+    double x = coef * (q - c) + 0.5;
+    int32_t t = (int32_t)x;
+    return t > x ? t - 1 : t;
+}
+
 void view_init(view_t *vw, uint32_t n, double rx, double ry, double rz)
 {
     memset(vw, 0, sizeof *vw);
@@ -57,16 +66,35 @@ void view_init(view_t *vw, uint32_t n, double rx, double ry, double rz)
         double k = round(vw->angle[a] / 90), res = vw->angle[a] - 90 * k;
         long quarters = (((long)k % 4) + 4) % 4;
         for (long i = 0; i < quarters; i++)
-            vw->ops[vw->nops++] = (view_op){ VIEW_QUARTER, (uint8_t)u, (uint8_t)v, 0 };
+            vw->ops[vw->nops++] = (view_op){ VIEW_QUARTER, (uint8_t)u, (uint8_t)v, 0, NULL };
         if (res != 0) {
             double t2 = -tan(res * MP2_PI / 360), sn = sin(res * MP2_PI / 180);
-            vw->ops[vw->nops++] = (view_op){ VIEW_SHEAR, (uint8_t)u, (uint8_t)v, t2 };
-            vw->ops[vw->nops++] = (view_op){ VIEW_SHEAR, (uint8_t)v, (uint8_t)u, sn };
-            vw->ops[vw->nops++] = (view_op){ VIEW_SHEAR, (uint8_t)u, (uint8_t)v, t2 };
+            vw->ops[vw->nops++] = (view_op){ VIEW_SHEAR, (uint8_t)u, (uint8_t)v, t2, NULL };
+            vw->ops[vw->nops++] = (view_op){ VIEW_SHEAR, (uint8_t)v, (uint8_t)u, sn, NULL };
+            vw->ops[vw->nops++] = (view_op){ VIEW_SHEAR, (uint8_t)u, (uint8_t)v, t2, NULL };
         }
     }
     MP2_ASSERT(vw->nops <= VIEW_MAX_OPS);
     memcpy(vw->r, rot, sizeof rot);
+    /* tables of every shear's shift for coordinates −2N .. 3N, the range lattice points near
+     * the cube reach (others are computed) */
+    vw->tab_lo = 2 * (int32_t)n;
+    vw->tab_len = 5 * (int32_t)n;
+    for (int i = 0; i < vw->nops; i++) {
+        view_op *o = &vw->ops[i];
+        if (o->kind != VIEW_SHEAR) continue;
+        o->tab = mp2_malloc((size_t)vw->tab_len * sizeof *o->tab);
+        for (int32_t k = 0; k < vw->tab_len; k++)
+            o->tab[k] = shear_by(o->coef, k - vw->tab_lo, vw->c);
+    }
+}
+
+void view_free(view_t *vw)
+{
+    for (int i = 0; i < vw->nops; i++) {
+        free(vw->ops[i].tab);
+        vw->ops[i].tab = NULL;
+    }
 }
 
 int view_parse(const char *s, double ang[3])
@@ -79,9 +107,13 @@ int view_parse(const char *s, double ang[3])
     return 0;
 }
 
-static inline int32_t shear_by(double coef, int32_t q, double c)
+/* Shift of a shear step for coordinate value q, from the step's table when q is in range. */
+static inline int32_t shift(const view_t *vw, const view_op *o, int32_t q)
 {
-    return (int32_t)floor(coef * (q - c) + 0.5);
+    int32_t k = q + vw->tab_lo;
+    if (k >= 0 && k < vw->tab_len)
+        return o->tab[k];
+    return shear_by(o->coef, q, vw->c);
 }
 
 void view_m(const view_t *vw, const int32_t q[3], int32_t out[3])
@@ -95,7 +127,7 @@ void view_m(const view_t *vw, const int32_t q[3], int32_t out[3])
             p[o->u] = n1 - p[o->v];
             p[o->v] = u;
         } else {
-            p[o->u] += shear_by(o->coef, p[o->v], vw->c);
+            p[o->u] += shift(vw, o, p[o->v]);
         }
     }
     out[0] = p[0]; out[1] = p[1]; out[2] = p[2];
@@ -112,7 +144,7 @@ void view_minv(const view_t *vw, const int32_t s[3], int32_t out[3])
             p[o->v] = n1 - p[o->u];
             p[o->u] = v;
         } else {
-            p[o->u] -= shear_by(o->coef, p[o->v], vw->c);
+            p[o->u] -= shift(vw, o, p[o->v]);
         }
     }
     out[0] = p[0]; out[1] = p[1]; out[2] = p[2];

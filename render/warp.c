@@ -91,6 +91,33 @@ static void put(warp_screen *s, const int32_t q[3], float a, float c, uint32_t p
     s->delivered++;
 }
 
+/* Margin processors: screen voxels whose processor M⁻¹π′ lies outside the cube compute the
+ * contract's sample there (they belong to the PE of the nearest block).  They hold no voxels
+ * of their own, so they are in no octree; octree variants run them as the baseline does. */
+static void margin_pass(const cls_vol *cv, const view_t *vw, const lay_t *l, int tri,
+                        warp_screen *s)
+{
+    int32_t n = (int32_t)cv->n;
+    for (int32_t z = 0; z < n; z++)
+        for (int32_t y = 0; y < n; y++)
+            for (int32_t x = 0; x < n; x++) {
+                int32_t sp[3] = { x, y, z }, q[3];
+                if (s->src[vol_index(cv->n, (uint32_t)x, (uint32_t)y, (uint32_t)z)] !=
+                    WARP_NO_SRC)
+                    continue;
+                view_minv(vw, sp, q);
+                if (view_inside(cv->n, q))
+                    continue; /* an object voxel that sends nothing (octree: empty) */
+                double p[3];
+                float a, c;
+                view_tinv(vw, sp, p);
+                warp_sample(cv, tri, p, &a, &c);
+                s->samples++;
+                s->margin++;
+                put(s, sp, a, c, lay_pe_of_voxel(l, q));
+            }
+}
+
 void warp_screen_build(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg alg,
                        const oct_set *o, const bal_plan *plan, warp_screen *s)
 {
@@ -112,24 +139,7 @@ void warp_screen_build(const cls_vol *cv, const view_t *vw, const lay_t *l, warp
                     s->samples++;
                     put(s, sp, a, c, lay_pe_of_voxel(l, q));
                 }
-        /* Margin processors: screen voxels whose processor M⁻¹π′ is outside the cube. */
-        for (int32_t z = 0; z < (int32_t)n; z++)
-            for (int32_t y = 0; y < (int32_t)n; y++)
-                for (int32_t x = 0; x < (int32_t)n; x++) {
-                    int32_t sp[3] = { x, y, z }, q[3];
-                    if (s->src[vol_index(n, (uint32_t)x, (uint32_t)y, (uint32_t)z)] !=
-                        WARP_NO_SRC)
-                        continue;
-                    view_minv(vw, sp, q);
-                    MP2_ASSERT(!view_inside(n, q));
-                    double p[3];
-                    float a, c;
-                    view_tinv(vw, sp, p);
-                    warp_sample(cv, tri, p, &a, &c);
-                    s->samples++;
-                    s->margin++;
-                    put(s, sp, a, c, lay_pe_of_voxel(l, q));
-                }
+        margin_pass(cv, vw, l, tri, s);
         MP2_ASSERT(s->delivered == (uint64_t)n * n * n);
         return;
     }
@@ -156,6 +166,7 @@ void warp_screen_build(const cls_vol *cv, const view_t *vw, const lay_t *l, warp
                             put(s, sp, a, c, nd->owner);
                     }
         }
+    margin_pass(cv, vw, l, tri, s);
 }
 
 void warp_screen_free(warp_screen *s)

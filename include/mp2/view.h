@@ -11,7 +11,7 @@
 
 #include <stdint.h>
 
-enum { VIEW_MAX_OPS = 12 };
+enum { VIEW_MAX_OPS = 18 }; /* per axis: up to 3 quarter-turns and 3 shears */
 
 /* One step of M, acting on integer lattice coordinates q[3]. */
 typedef struct view_op {
@@ -19,6 +19,7 @@ typedef struct view_op {
                       * round(coef·(q[v] − c)) */
     uint8_t u, v;    /* the coordinate changed and the one it depends on (0 = x, 1 = y, 2 = z) */
     double coef;     /* shear coefficient (VIEW_SHEAR only) */
+    int32_t *tab;    /* shift for q[v] = k − tab_lo, k < tab_len (VIEW_SHEAR only) */
 } view_op;
 enum { VIEW_QUARTER = 0, VIEW_SHEAR = 1 };
 
@@ -29,6 +30,8 @@ typedef struct view {
     double r[3][3];         /* R = Rz·Ry·Rx, row-major: π′ − c = R (π − c) */
     int nops;               /* steps of M, applied in order ops[0], ops[1], ... */
     view_op ops[VIEW_MAX_OPS];
+    int32_t tab_lo;         /* shear tables start at coordinate −tab_lo */
+    int32_t tab_len;        /* entries per shear table */
 } view_t;
 
 /* Measured facts of M against T over the cube (view_measure). */
@@ -43,8 +46,9 @@ typedef struct view_facts {
     uint32_t margin_depth;  /* largest distance (per axis) of a margin processor from the cube */
 } view_facts;
 
-/* Build T and M for angles (degrees) on an N³ cube. */
+/* Build T and M for angles (degrees) on an N³ cube; view_free releases the shear tables. */
 void view_init(view_t *vw, uint32_t n, double rx, double ry, double rz);
+void view_free(view_t *vw);
 /* Parse "rx,ry,rz"; returns -1 after an error line naming --view. */
 int view_parse(const char *s, double ang[3]);
 

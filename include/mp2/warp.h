@@ -5,6 +5,7 @@
  * the PE of the nearest block), so every screen voxel gets the contract's value.  Octree
  * variants interpolate once per node, at p = T⁻¹Mπ for the node's point π, and send that
  * value to the partners of all its voxels; empty space sends nothing (partners stay 0).
+ * Margin processors hold no voxels and belong to no octree: every variant runs them.
  * Compositing stage: each PE composites the ray segments of its screen block front to back,
  * optionally first precompositing the runs of a segment that come from one source PE, then
  * the segments of each ray are combined by a binary tree of `over`.  All compositing is in

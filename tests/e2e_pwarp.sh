@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# e2e_pwarp.sh — end-to-end checks of bin/pwarp: outputs written, deterministic PNG and JSON
+# (the "host" section aside), user errors exit 2 with one line naming the problem.
+set -u
+PWARP="${BIN:-bin}/pwarp"
+tmp="$(mktemp -d)"
+trap 'rm -rf "$tmp"' EXIT
+fails=0
+ok() { echo "ok   $1"; }
+bad() { echo "FAIL $1"; fails=$((fails + 1)); }
+
+# 1. a native octree render with static balancing writes image, JSON and heatmaps
+if "$PWARP" --native --volume phantom:box64 --alg wzo --lb static --pes 4096 --view 30,20,10 \
+        -o "$tmp/a" >"$tmp/a.out" 2>&1 &&
+   [ -s "$tmp/a.native.png" ] && [ -s "$tmp/a.json" ] && [ -s "$tmp/a.lb_before.png" ] &&
+   [ -s "$tmp/a.lb_after.png" ]; then ok "wzo static writes its outputs"
+else bad "wzo static writes its outputs"; cat "$tmp/a.out"; fi
+grep -q '"iterations"' "$tmp/a.json" && grep -q '"rms_vs_baseline"' "$tmp/a.json" &&
+    grep -q '"ghost"' "$tmp/a.json" && ok "JSON has balance, rms and ghost" ||
+    bad "JSON has balance, rms and ghost"
+
+# 2. deterministic: same run, byte-identical PNG, JSON identical outside "host"
+"$PWARP" --native --volume phantom:box64 --alg wzo --lb static --pes 4096 --view 30,20,10 \
+    -o "$tmp/b" >/dev/null 2>&1
+cmp -s "$tmp/a.native.png" "$tmp/b.native.png" && ok "PNG deterministic" || bad "PNG deterministic"
+if diff <(grep -v '"host"' "$tmp/a.json" | sed 's|/a\.|/X.|') \
+        <(grep -v '"host"' "$tmp/b.json" | sed 's|/b\.|/X.|') >/dev/null; then
+    ok "JSON deterministic"; else bad "JSON deterministic"; fi
+
+# 3. every variant and option runs
+for alg in wz wt wzo wto; do
+    if "$PWARP" --native --volume phantom:head --size 32 --alg $alg --pes 1024 --threshold 5 \
+            --lb dynamic --precomposite --view -20,45,5 -o "$tmp/v$alg" >/dev/null 2>&1 &&
+       [ -s "$tmp/v$alg.native.png" ]; then ok "alg $alg"; else bad "alg $alg"; fi
+done
+
+# 4. user errors: exit 2, one line on stderr, naming the problem
+expect_err() {
+    local what="$1"; shift
+    "$PWARP" "$@" >/dev/null 2>"$tmp/err"
+    local rc=$?
+    if [ $rc -eq 2 ] && [ "$(wc -l <"$tmp/err")" -eq 1 ] && grep -q -- "$what" "$tmp/err"; then
+        ok "error: $what"
+    else bad "error: $what (rc $rc: $(cat "$tmp/err"))"; fi
+}
+printf 'abc' >"$tmp/short.raw"
+expect_err "short.raw: truncated" --native --volume "raw:$tmp/short.raw:4x4x4"
+expect_err "unknown volume" --native --volume nosuch
+MP2_DATA="$tmp/none" \
+    expect_err "make data" --native --volume engine
+expect_err "--alg" --native --alg wq
+expect_err "--pes" --native --pes 2000
+expect_err "--size" --native --size 100
+expect_err "--view" --native --view 1,2
+expect_err "--tf" --native --tf 5,1,0.3
+expect_err "not implemented" --volume phantom:head
+"$PWARP" --help | grep -q -- "--volume" && ok "--help" || bad "--help"
+
+echo "e2e_pwarp: $fails failed"
+[ "$fails" -eq 0 ]

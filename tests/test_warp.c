@@ -1,0 +1,243 @@
+/* test_warp.c — native rendering: exact against the direct definition at view 0,0,0,
+ * within one grey level at other views, every screen voxel produced, octree variants equal to
+ * the baseline when nothing condenses, precompositing, and RMS growth with threshold on the
+ * MR brain (skipped when `make data` has not been run). */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "mp2/util.h"
+#include "mp2/warp.h"
+
+/* Render vol through the whole pipeline (layout, permutation, octree, balancing, blocks,
+ * tree) into img. */
+static void render(const vol_t *vol, const cls_tf *tf, double rx, double ry, double rz,
+                   uint32_t pes, warp_alg alg, int threshold, int lb_static, int precomp,
+                   uint8_t *img)
+{
+    cls_vol cv;
+    view_t vw;
+    lay_t l;
+    oct_set o;
+    bal_plan plan;
+    warp_screen s;
+    warp_comp f;
+    cls_classify(vol, tf, &cv);
+    view_init(&vw, vol->n, rx, ry, rz);
+    assert_int_equal(lay_init(&l, vol->n, pes), 0);
+    int oct = warp_octree(alg);
+    if (oct) {
+        oct_build(vol, &l, threshold, &o);
+        if (lb_static) bal_static(&o, &l, &plan);
+        else bal_none(&o, &l, &plan);
+    }
+    warp_screen_build(&cv, &vw, &l, alg, oct ? &o : NULL, oct ? &plan : NULL, &s);
+    if (!oct) assert_int_equal(s.delivered, (uint64_t)vol->n * vol->n * vol->n);
+    warp_composite(&l, &s, precomp, img, &f);
+    warp_screen_free(&s);
+    if (oct) {
+        bal_free(&plan);
+        oct_free(&o);
+    }
+    view_free(&vw);
+    cls_free(&cv);
+}
+
+static int maxdiff(const uint8_t *a, const uint8_t *b, size_t n)
+{
+    int m = 0;
+    for (size_t i = 0; i < n; i++) {
+        int d = abs((int)a[i] - (int)b[i]);
+        if (d > m) m = d;
+    }
+    return m;
+}
+
+static void test_view0_exact(void **state)
+{
+    (void)state;
+    static const char *specs[] = { "head", "sphere" };
+    cls_tf tf = cls_tf_default();
+    for (int k = 0; k < 2; k++) {
+        vol_t v;
+        assert_int_equal(vol_phantom(specs[k], 64, &v), 0);
+        cls_vol cv;
+        cls_classify(&v, &tf, &cv);
+        view_t vw;
+        view_init(&vw, 64, 0, 0, 0);
+        uint8_t a[64 * 64], b[64 * 64];
+        for (int tri = 0; tri < 2; tri++)
+            for (uint32_t pes = 1024; pes <= 16384; pes *= 4) {
+                warp_direct(&cv, &vw, tri, a);
+                render(&v, &tf, 0, 0, 0, pes, tri ? WARP_WT : WARP_WZ, 0, 0, 0, b);
+                assert_memory_equal(a, b, sizeof a);
+            }
+        size_t nonzero = 0;
+        for (size_t i = 0; i < sizeof a; i++) nonzero += a[i] != 0;
+        assert_true(nonzero > 1000); /* the comparison is not between empty images */
+        view_free(&vw);
+        cls_free(&cv);
+        vol_free(&v);
+    }
+}
+
+static void test_views_within_one(void **state)
+{
+    (void)state;
+    static const double ang[][3] = { { 30, 20, 10 }, { -45, 60, 135 }, { 90, 0, 0 },
+                                     { 13, -170, 77 } };
+    cls_tf tf = cls_tf_default();
+    vol_t v;
+    assert_int_equal(vol_phantom("head", 32, &v), 0);
+    cls_vol cv;
+    cls_classify(&v, &tf, &cv);
+    for (size_t k = 0; k < sizeof ang / sizeof ang[0]; k++)
+        for (int tri = 0; tri < 2; tri++) {
+            view_t vw;
+            uint8_t a[32 * 32], b[32 * 32];
+            view_init(&vw, 32, ang[k][0], ang[k][1], ang[k][2]);
+            warp_direct(&cv, &vw, tri, a);
+            render(&v, &tf, ang[k][0], ang[k][1], ang[k][2], 1024, tri ? WARP_WT : WARP_WZ, 0,
+                   0, k % 2, b);
+            assert_true(maxdiff(a, b, sizeof a) <= 1);
+            view_free(&vw);
+        }
+    cls_free(&cv);
+    vol_free(&v);
+}
+
+/* Every voxel non-zero, no two octant siblings equal: nothing is empty or condensable, so
+ * each octree node is one voxel interpolated at its own reconstruction point. */
+static void test_octree_threshold0_is_baseline(void **state)
+{
+    (void)state;
+    vol_t v;
+    vol_alloc(&v, 32);
+    for (uint32_t z = 0; z < 32; z++)
+        for (uint32_t y = 0; y < 32; y++)
+            for (uint32_t x = 0; x < 32; x++) {
+                uint32_t h = (x * 73856093u ^ y * 19349663u ^ z * 83492791u) % 30;
+                v.v[vol_index(32, x, y, z)] =
+                    (uint8_t)(1 + ((x & 1) | (y & 1) << 1 | (z & 1) << 2) + 8 * h);
+            }
+    cls_tf tf = cls_tf_default();
+    lay_t l;
+    oct_set o;
+    assert_int_equal(lay_init(&l, 32, 1024), 0);
+    oct_build(&v, &l, 0, &o);
+    assert_int_equal(o.nnodes, 32 * 32 * 32); /* no condensation */
+    oct_free(&o);
+    static const double ang[][3] = { { 0, 0, 0 }, { 25, -35, 50 } };
+    for (int k = 0; k < 2; k++)
+        for (int tri = 0; tri < 2; tri++) {
+            uint8_t a[32 * 32], b[32 * 32];
+            render(&v, &tf, ang[k][0], ang[k][1], ang[k][2], 1024, tri ? WARP_WT : WARP_WZ, 0,
+                   0, 0, a);
+            render(&v, &tf, ang[k][0], ang[k][1], ang[k][2], 1024, tri ? WARP_WTO : WARP_WZO, 0,
+                   1, 0, b);
+            assert_memory_equal(a, b, sizeof a);
+        }
+    vol_free(&v);
+}
+
+/* Balancing changes who computes a node, never the image. */
+static void test_balancing_keeps_image(void **state)
+{
+    (void)state;
+    vol_t v;
+    assert_int_equal(vol_phantom("head", 32, &v), 0);
+    cls_tf tf = cls_tf_default();
+    uint8_t a[32 * 32], b[32 * 32];
+    render(&v, &tf, 20, 30, 40, 1024, WARP_WTO, 10, 0, 0, a);
+    render(&v, &tf, 20, 30, 40, 1024, WARP_WTO, 10, 1, 0, b);
+    assert_memory_equal(a, b, sizeof a);
+    render(&v, &tf, 20, 30, 40, 1024, WARP_WTO, 10, 1, 1, b);
+    assert_true(maxdiff(a, b, sizeof a) <= 1);
+    vol_free(&v);
+}
+
+static void test_composite_counts(void **state)
+{
+    (void)state;
+    vol_t v;
+    assert_int_equal(vol_phantom("sphere", 32, &v), 0);
+    cls_tf tf = cls_tf_default();
+    cls_vol cv;
+    view_t vw;
+    lay_t l;
+    warp_screen s;
+    warp_comp f0, f1;
+    uint8_t a[32 * 32], b[32 * 32];
+    cls_classify(&v, &tf, &cv);
+    view_init(&vw, 32, 10, 20, 30);
+    assert_int_equal(lay_init(&l, 32, 4096), 0);
+    warp_screen_build(&cv, &vw, &l, WARP_WT, NULL, NULL, &s);
+    assert_true(s.margin > 0);
+    warp_composite(&l, &s, 0, a, &f0);
+    warp_composite(&l, &s, 1, b, &f1);
+    assert_int_equal(f0.messages, 32 * 32 * 32);
+    assert_true(f1.messages < f0.messages);
+    assert_int_equal(f0.tree_steps, 32 * 32 * (l.bn[2] - 1));
+    assert_true(maxdiff(a, b, sizeof a) <= 1);
+    warp_screen_free(&s);
+    view_free(&vw);
+    cls_free(&cv);
+    vol_free(&v);
+}
+
+static void test_rms(void **state)
+{
+    (void)state;
+    uint8_t a[4] = { 0, 0, 0, 0 }, b[4] = { 2, 2, 2, 2 };
+    assert_true(warp_rms(a, a, 4) == 0);
+    assert_true(warp_rms(a, b, 4) == 2);
+    assert_int_equal(warp_pixel(0.5 / 255), 1);
+    assert_int_equal(warp_pixel(1.5), 255);
+    assert_int_equal(warp_pixel(-1), 0);
+}
+
+/* The paper's Table 2: RMS error of WtO against Wt grows with threshold. */
+static void test_mrbrain_rms_grows(void **state)
+{
+    (void)state;
+    const char *dir = getenv("MP2_DATA");
+    char path[512];
+    snprintf(path, sizeof path, "%s/brain.256x256x109", dir && *dir ? dir : "data");
+    struct stat st;
+    if (stat(path, &st) != 0) skip();
+    vol_t v;
+    assert_int_equal(vol_load("mrbrain", 64, &v), 0);
+    cls_tf tf = cls_tf_default();
+    uint8_t base[64 * 64], img[64 * 64];
+    render(&v, &tf, 30, 20, 0, 4096, WARP_WT, 0, 0, 0, base);
+    static const int th[] = { 0, 5, 50 };
+    double last = -1;
+    for (int k = 0; k < 3; k++) {
+        render(&v, &tf, 30, 20, 0, 4096, WARP_WTO, th[k], 0, 0, img);
+        double r = warp_rms(base, img, sizeof img);
+        assert_true(r > last);
+        last = r;
+    }
+    vol_free(&v);
+}
+
+int main(void)
+{
+    static char errs[512];
+    mp2_capture_errors(errs, sizeof errs);
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_view0_exact),
+        cmocka_unit_test(test_views_within_one),
+        cmocka_unit_test(test_octree_threshold0_is_baseline),
+        cmocka_unit_test(test_balancing_keeps_image),
+        cmocka_unit_test(test_composite_counts),
+        cmocka_unit_test(test_rms),
+        cmocka_unit_test(test_mrbrain_rms_grows),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
