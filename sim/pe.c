@@ -28,9 +28,11 @@ void pe_init(mp2_pe *pe, const mp2_machine *m)
     /* calloc: pages of PMEM nobody touches are never backed by host memory */
     pe->pmem = mp2_calloc((size_t)m->pes, m->pmem_bytes);
     pe->active = mp2_malloc(m->pes);
-    memset(pe->active, 1, m->pes);
     pe->mask = mp2_malloc((size_t)m->pes * sizeof *pe->mask);
-    pe->estack = mp2_calloc(m->pes, sizeof *pe->estack);
+    for (uint32_t p = 0; p < m->pes; p++)
+        pe->mask[p] = 0xffffffffu;
+    /* calloc: levels never pushed are never backed by host memory */
+    pe->saved = mp2_calloc((size_t)MP2_ENABLE_DEPTH * m->pes, sizeof *pe->saved);
     pe->hw = mp2_calloc(m->pes, sizeof *pe->hw);
     pe_update_mask(pe);
 }
@@ -41,7 +43,7 @@ void pe_free(mp2_pe *pe)
     free(pe->pmem);
     free(pe->active);
     free(pe->mask);
-    free(pe->estack);
+    free(pe->saved);
     free(pe->hw);
     memset(pe, 0, sizeof *pe);
 }
@@ -53,25 +55,55 @@ void pe_load_image(mp2_pe *pe, const uint8_t *data, uint32_t pes, uint32_t bytes
         memcpy(pe->pmem + (size_t)p * pe->pmem_bytes, data + (size_t)p * bytes, bytes);
 }
 
-void pe_update_mask(mp2_pe *pe)
+/* m[p] = EXPR for every PE p, counting the active ones into pe->nactive.  Full chunks have
+ * a constant trip count so that the loop vectorizes. */
+#define MASK_LOOP(pe, EXPR)                                                                   \
+    do {                                                                                      \
+        const uint32_t P_ = (pe)->pes;                                                        \
+        uint32_t *m = (pe)->mask, n_ = 0, p0_ = 0;                                            \
+        for (; p0_ + CHUNK <= P_; p0_ += CHUNK) {                                             \
+            uint32_t t_[CHUNK], nc = 0;                                                       \
+            for (uint32_t i = 0; i < CHUNK; i++) {                                            \
+                const uint32_t p = p0_ + i;                                                   \
+                t_[i] = (EXPR);                                                               \
+            }                                                                                 \
+            for (uint32_t i = 0; i < CHUNK; i++) {                                            \
+                m[p0_ + i] = t_[i];                                                           \
+                nc += t_[i] & 1u;                                                             \
+            }                                                                                 \
+            n_ += nc;                                                                         \
+        }                                                                                     \
+        for (uint32_t p = p0_; p < P_; p++) {                                                 \
+            const uint32_t v_ = (EXPR);                                                       \
+            m[p] = v_;                                                                        \
+            n_ += v_ & 1u;                                                                    \
+        }                                                                                     \
+        (pe)->nactive = n_;                                                                   \
+        (pe)->active_stale = 1;                                                               \
+    } while (0)
+
+void pe_update_mask(mp2_pe *pe) { MASK_LOOP(pe, m[p]); }
+
+const uint8_t *pe_active(mp2_pe *pe)
 {
-    uint32_t n = 0;
-    for (uint32_t p = 0; p < pe->pes; p++) {
-        pe->mask[p] = 0u - (uint32_t)pe->active[p];
-        n += pe->active[p];
+    if (pe->active_stale) {
+        for (uint32_t p = 0; p < pe->pes; p++)
+            pe->active[p] = (uint8_t)(pe->mask[p] & 1u);
+        pe->active_stale = 0;
     }
-    pe->nactive = n;
+    return pe->active;
 }
 
-/* dst[i] = active ? t[i] : dst[i] for one chunk. */
-static inline void blend(uint32_t *dst, const uint32_t *t, const uint32_t *m, uint32_t n,
-                         int all)
+/* dst[i] = active ? t[i] : dst[i] for one full chunk (a constant trip count, so the
+ * compiler vectorizes it under -O2's cheap cost model). */
+static inline void blend(uint32_t *dst, const uint32_t *t, const uint32_t *m, int all)
 {
     if (all) {
-        memcpy(dst, t, n * sizeof *dst);
+        for (uint32_t i = 0; i < CHUNK; i++)
+            dst[i] = t[i];
         return;
     }
-    for (uint32_t i = 0; i < n; i++)
+    for (uint32_t i = 0; i < CHUNK; i++)
         dst[i] = (t[i] & m[i]) | (dst[i] & ~m[i]);
 }
 
@@ -91,40 +123,59 @@ static inline uint32_t u32(float f)
 
 static inline int32_t i32(uint32_t u) { return (int32_t)u; }
 
-/* The loop shared by every element-wise op: for each chunk, t[i] = EXPR with a = rA, b = rB
- * (or the immediate), c = rC, p = the PE number; then blend into rD. */
+/* The loop shared by every element-wise op: for each full chunk, t[i] = EXPR with a = rA,
+ * b = rB (or the immediate), c = rC, p = the PE number; then blend into rD.  PEs after the
+ * last full chunk run the same expression one at a time. */
 #define EW_LOOP(LOAD_B, LOAD_C, EXPR)                                                         \
     mp2_pe *pe = &s->pe;                                                                      \
     const uint32_t P = pe->pes;                                                               \
     const int all = pe->nactive == P;                                                         \
     uint32_t *D = pe_col(pe, in->a[0]);                                                       \
     const uint32_t *A = pe_col(pe, in->a[1]);                                                 \
+    const uint32_t *B = pe_col(pe, in->a[2]); /* unused slots are 0: a harmless r0 */         \
+    const uint32_t *C = pe_col(pe, in->a[3]);                                                 \
     (void)A, (void)cycles;                                                                    \
-    for (uint32_t p0 = 0; p0 < P; p0 += CHUNK) {                                              \
-        const uint32_t n = P - p0 < CHUNK ? P - p0 : CHUNK;                                   \
+    uint32_t p0 = 0;                                                                          \
+    for (; p0 + CHUNK <= P; p0 += CHUNK) {                                                    \
         uint32_t t[CHUNK];                                                                    \
-        for (uint32_t i = 0; i < n; i++) {                                                    \
-            const uint32_t a = A[p0 + i];                                                     \
+        const uint32_t *const Ac = A + p0;                                                    \
+        const uint32_t *const Bc = B + p0;                                                    \
+        const uint32_t *const Cc = C + p0;                                                    \
+        (void)Bc, (void)Cc;                                                                   \
+        for (uint32_t i = 0; i < CHUNK; i++) {                                                \
+            const uint32_t a = Ac[i];                                                         \
             LOAD_B;                                                                           \
             LOAD_C;                                                                           \
             (void)a;                                                                          \
             t[i] = (uint32_t)(EXPR);                                                          \
         }                                                                                     \
-        blend(D + p0, t, pe->mask + p0, n, all);                                              \
+        blend(D + p0, t, pe->mask + p0, all);                                                 \
+    }                                                                                         \
+    for (; p0 < P; p0++) {                                                                    \
+        const uint32_t i = 0;                                                                 \
+        const uint32_t *const Bc = B + p0;                                                    \
+        const uint32_t *const Cc = C + p0;                                                    \
+        (void)Bc, (void)Cc, (void)i;                                                          \
+        const uint32_t a = A[p0];                                                             \
+        LOAD_B;                                                                               \
+        LOAD_C;                                                                               \
+        (void)a;                                                                              \
+        const uint32_t tv_ = (uint32_t)(EXPR);                                                \
+        if (pe->mask[p0])                                                                     \
+            D[p0] = tv_;                                                                      \
     }                                                                                         \
     return 0;
 
 #define NOLOAD (void)0
-#define B_REG const uint32_t b = B[p0 + i]
+#define B_REG const uint32_t b = Bc[i]
 #define B_IMM const uint32_t b = imm
-#define C_REG const uint32_t c = C[p0 + i]
+#define C_REG const uint32_t c = Cc[i]
 
 #define OP_RR(name, expr)                                                                     \
     int pe_op_##name(mp2_sim *s, const mp2_insn *in, uint64_t *cycles) { EW_LOOP(NOLOAD, NOLOAD, expr) }
 #define OP_RRR(name, expr)                                                                    \
     int pe_op_##name(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)                        \
     {                                                                                         \
-        const uint32_t *B = pe_col(&s->pe, in->a[2]);                                         \
         EW_LOOP(B_REG, NOLOAD, expr)                                                          \
     }
 #define OP_RRI(name, expr)                                                                    \
@@ -210,14 +261,13 @@ static void count_div0(mp2_pe *pe, const uint32_t *B, uint32_t imm, int is_imm)
     }
     uint64_t n = 0;
     for (uint32_t p = 0; p < pe->pes; p++)
-        n += (uint64_t)(pe->active[p] & (B[p] == 0));
+        n += (uint64_t)(pe->mask[p] & (B[p] == 0));
     pe->div_by_zero += n;
 }
 #define OP_DIV(name, fn)                                                                      \
     int pe_op_##name(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)                        \
     {                                                                                         \
-        const uint32_t *B = pe_col(&s->pe, in->a[2]);                                         \
-        count_div0(&s->pe, B, 0, 0);                                                          \
+        count_div0(&s->pe, pe_col(&s->pe, in->a[2]), 0, 0);                                   \
         EW_LOOP(B_REG, NOLOAD, fn(a, b))                                                      \
     }
 #define OP_DIVI(name, fn)                                                                     \
@@ -248,8 +298,6 @@ OP_RRI(gei, i32(a) >= i32(b))
 
 int pe_op_sel(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
 {
-    const uint32_t *B = pe_col(&s->pe, in->a[2]);
-    const uint32_t *C = pe_col(&s->pe, in->a[3]);
     EW_LOOP(B_REG, C_REG, a != 0 ? b : c)
 }
 
@@ -321,7 +369,7 @@ static int mem_fault(mp2_sim *s, uint32_t p, uint32_t addr, unsigned width)
 static uint32_t first_active(const mp2_pe *pe)
 {
     for (uint32_t p = 0; p < pe->pes; p++)
-        if (pe->active[p])
+        if (pe->mask[p])
             return p;
     return pe->pes;
 }
@@ -340,7 +388,7 @@ static int direct(mp2_sim *s, const mp2_insn *in, unsigned width, int store)
     uint32_t *R = pe_col(pe, in->a[0]);
     uint8_t *mem = pe->pmem + addr;
     for (uint32_t p = 0; p < P; p++) {
-        if (!pe->active[p])
+        if (!pe->mask[p])
             continue;
         uint8_t *q = mem + (size_t)p * B;
         if (store)
@@ -361,12 +409,12 @@ static int indirect(mp2_sim *s, const mp2_insn *in, unsigned width, int store)
     const uint32_t *A = pe_col(pe, in->a[1]);
     for (uint32_t p = 0; p < P; p++) {
         uint32_t addr = A[p] + in->imm;
-        if (pe->active[p] && (uint64_t)addr + width > B)
+        if (pe->mask[p] && (uint64_t)addr + width > B)
             return mem_fault(s, p, addr, width);
     }
     uint32_t *R = pe_col(pe, in->a[0]);
     for (uint32_t p = 0; p < P; p++) {
-        if (!pe->active[p])
+        if (!pe->mask[p])
             continue;
         uint32_t addr = A[p] + in->imm;
         uint8_t *q = pe->pmem + (size_t)p * B + addr;
@@ -407,8 +455,7 @@ static int push_enable(mp2_sim *s, int is_if)
     if (pe->depth >= MP2_ENABLE_DEPTH)
         return sim_fault(s, "enable stack overflow (more than %d nested if/all)",
                          MP2_ENABLE_DEPTH);
-    for (uint32_t p = 0; p < pe->pes; p++)
-        pe->estack[p] = (pe->estack[p] << 1) | pe->active[p];
+    memcpy(pe->saved + (size_t)pe->depth * pe->pes, pe->mask, pe->pes * sizeof *pe->mask);
     pe->kinds = (pe->kinds << 1) | (uint64_t)is_if;
     pe->depth++;
     return 0;
@@ -424,15 +471,17 @@ static int check_top(mp2_sim *s, int want_if, const char *what)
     return 0;
 }
 
+static const uint32_t *top_saved(const mp2_pe *pe)
+{
+    return pe->saved + (size_t)(pe->depth - 1) * pe->pes;
+}
+
 static void pop_enable(mp2_pe *pe)
 {
-    for (uint32_t p = 0; p < pe->pes; p++) {
-        pe->active[p] = (uint8_t)(pe->estack[p] & 1);
-        pe->estack[p] >>= 1;
-    }
+    const uint32_t *sv = top_saved(pe);
+    MASK_LOOP(pe, sv[p]);
     pe->kinds >>= 1;
     pe->depth--;
-    pe_update_mask(pe);
 }
 
 int pe_op_if(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
@@ -442,9 +491,7 @@ int pe_op_if(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
     if (push_enable(s, 1) != 0)
         return -1;
     const uint32_t *A = pe_col(pe, in->a[0]);
-    for (uint32_t p = 0; p < pe->pes; p++)
-        pe->active[p] = (uint8_t)(pe->active[p] & (A[p] != 0));
-    pe_update_mask(pe);
+    MASK_LOOP(pe, m[p] & (0u - (uint32_t)(A[p] != 0)));
     return 0;
 }
 
@@ -454,9 +501,8 @@ int pe_op_else(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
     mp2_pe *pe = &s->pe;
     if (check_top(s, 1, "else") != 0)
         return -1;
-    for (uint32_t p = 0; p < pe->pes; p++)
-        pe->active[p] = (uint8_t)(pe->estack[p] & 1 & (pe->active[p] ^ 1u));
-    pe_update_mask(pe);
+    const uint32_t *sv = top_saved(pe);
+    MASK_LOOP(pe, sv[p] & ~m[p]);
     return 0;
 }
 
@@ -475,8 +521,9 @@ int pe_op_all(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
     mp2_pe *pe = &s->pe;
     if (push_enable(s, 0) != 0)
         return -1;
-    memset(pe->active, 1, pe->pes);
-    pe_update_mask(pe);
+    memset(pe->mask, 0xff, pe->pes * sizeof *pe->mask);
+    pe->nactive = pe->pes;
+    pe->active_stale = 1;
     return 0;
 }
 
@@ -494,14 +541,14 @@ int pe_op_endall(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
 int pe_op_xget(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
 {
     *cycles += xnet_get(s->net, pe_col(&s->pe, in->a[0]), pe_col(&s->pe, in->a[1]),
-                        s->pe.active, (mp2_dir)in->a[2], in->imm, 0, &s->st.net);
+                        pe_active(&s->pe), (mp2_dir)in->a[2], in->imm, 0, &s->st.net);
     return 0;
 }
 
 int pe_op_xgetc(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
 {
     *cycles += xnet_get(s->net, pe_col(&s->pe, in->a[0]), pe_col(&s->pe, in->a[1]),
-                        s->pe.active, (mp2_dir)in->a[2], in->imm, 1, &s->st.net);
+                        pe_active(&s->pe), (mp2_dir)in->a[2], in->imm, 1, &s->st.net);
     return 0;
 }
 
@@ -517,7 +564,7 @@ int pe_op_rsend(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
     uint32_t bad = 0;
     const uint32_t *dest = pe_col(&s->pe, in->a[1]);
     if (rtr_send(s->net, pe_col(&s->pe, in->a[0]), dest, pe_col(&s->pe, in->a[2]),
-                 s->pe.active, &c, &bad, &s->st.net) != 0)
+                 pe_active(&s->pe), &c, &bad, &s->st.net) != 0)
         return route_fault(s, bad, dest, "send to");
     *cycles += c;
     return 0;
@@ -529,7 +576,7 @@ int pe_op_rfetch(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
     uint32_t bad = 0;
     const uint32_t *src = pe_col(&s->pe, in->a[1]);
     if (rtr_fetch(s->net, pe_col(&s->pe, in->a[0]), src, pe_col(&s->pe, in->a[2]),
-                  s->pe.active, &c, &bad, &s->st.net) != 0)
+                  pe_active(&s->pe), &c, &bad, &s->st.net) != 0)
         return route_fault(s, bad, src, "fetch from");
     *cycles += c;
     return 0;
@@ -540,7 +587,7 @@ int pe_op_rfetch(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
     {                                                                                         \
         uint64_t c = 0;                                                                       \
         s->acu.s[in->a[0]] = red_reduce(s->net, OP_##name, pe_col(&s->pe, in->a[1]),          \
-                                        s->pe.active, &c, &s->st.net);                        \
+                                        pe_active(&s->pe), &c, &s->st.net);                        \
         *cycles += c;                                                                         \
         return 0;                                                                             \
     }
@@ -557,6 +604,6 @@ REDUCE(first)
 int pe_op_scanadd(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
 {
     *cycles += red_scanadd(s->net, pe_col(&s->pe, in->a[0]), pe_col(&s->pe, in->a[1]),
-                           s->pe.active, &s->st.net);
+                           pe_active(&s->pe), &s->st.net);
     return 0;
 }

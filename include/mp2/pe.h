@@ -8,7 +8,7 @@
 
 #include "mp2/machine.h"
 
-/* The enable stack is MP2_ENABLE_DEPTH levels deep: one bit per level per PE. */
+/* The enable stack is MP2_ENABLE_DEPTH levels deep: one saved mask column per level. */
 enum { MP2_ENABLE_DEPTH = 64 };
 
 typedef struct mp2_pe {
@@ -17,9 +17,12 @@ typedef struct mp2_pe {
     uint32_t pmem_bytes;   /* bytes of PMEM per PE */
     uint32_t *reg;         /* register columns: r of PE p at reg[r * pes + p] */
     uint8_t *pmem;         /* PE-major memory: byte a of PE p at pmem[p * pmem_bytes + a] */
-    uint8_t *active;       /* E-bit per PE, 0 or 1 (what the networks read) */
-    uint32_t *mask;        /* the same as a word mask, 0 or 0xffffffff (for blends) */
-    uint64_t *estack;      /* saved E-bits per PE: bit 0 is the top of the stack */
+    uint32_t *mask;        /* E-bit per PE as a word, 0 or 0xffffffff (what plural ops blend
+                              with) */
+    uint8_t *active;       /* the same as 0/1 bytes (what the networks read); refreshed from
+                              mask by pe_active() when active_stale is set */
+    int active_stale;
+    uint32_t *saved;       /* enable stack: level L's saved mask column at saved + L * pes */
     uint64_t kinds;        /* per level, 1 = pushed by if, 0 = pushed by all; bit 0 is the top */
     uint32_t depth;        /* enable-stack depth (the same on every PE) */
     uint32_t nactive;      /* PEs with E set */
@@ -34,7 +37,9 @@ void pe_free(mp2_pe *pe);
 static inline uint32_t *pe_col(mp2_pe *pe, unsigned r) { return pe->reg + (size_t)r * pe->pes; }
 /* Copy an initial memory image in (bytes per PE may be less than pmem_bytes). */
 void pe_load_image(mp2_pe *pe, const uint8_t *data, uint32_t pes, uint32_t bytes);
-/* Recompute mask and nactive from active[] (after the enable state changes). */
+/* Recount nactive after mask changed (marks active[] stale). */
 void pe_update_mask(mp2_pe *pe);
+/* The E-bits as 0/1 bytes, brought up to date. */
+const uint8_t *pe_active(mp2_pe *pe);
 
 #endif
