@@ -468,10 +468,10 @@ enum { D_MACHINE, D_PMEM, D_OUTPUT };
 static int parse_keyed(parser *ps, int which, const char *dname)
 {
     mp2_program *p = ps->p;
-    static const char *const keys[3][6] = {
+    static const char *const keys[3][7] = {
         {"pes", "pmem", NULL},
         {"file", "pes", "bytes", "crc32", NULL},
-        {"width", "height", "addr", "type", "tile", NULL},
+        {"width", "height", "addr", "type", "tile", "stride", NULL},
     };
     unsigned seen = 0;
     kvtok kv;
@@ -511,8 +511,10 @@ static int parse_keyed(parser *ps, int which, const char *dname)
                 else
                     bad = perr(ps, kv.col, "%s: type must be u8 or f32, got '%s'", dname,
                                kv.value);
-            } else {
+            } else if (k == 4) {
                 bad = kv_dims(ps, &kv, dname, &o->tile_w, &o->tile_h);
+            } else {
+                bad = kv_dims(ps, &kv, dname, &o->stride_x, &o->stride_y);
             }
         }
         free(kv.value);
@@ -532,6 +534,8 @@ static int parse_keyed(parser *ps, int which, const char *dname)
         mp2_output *o = &p->output;
         if (!(seen & (1u << 4)))
             o->tile_w = o->tile_h = 1;
+        if (!(seen & (1u << 5)))
+            o->stride_x = o->stride_y = 1;
         if (o->width == 0 || o->height == 0)
             return perr(ps, 0, "%s: width and height must be positive", dname);
     }
@@ -770,8 +774,11 @@ int trace_write(const mp2_program *p, FILE *fp)
     }
     if (p->output.present) {
         const mp2_output *o = &p->output;
-        fprintf(fp, ".output width=%u height=%u addr=%u type=%s tile=%ux%u\n", o->width,
+        fprintf(fp, ".output width=%u height=%u addr=%u type=%s tile=%ux%u", o->width,
                 o->height, o->addr, o->type == PIX_F32 ? "f32" : "u8", o->tile_w, o->tile_h);
+        if (o->stride_x != 1 || o->stride_y != 1)
+            fprintf(fp, " stride=%ux%u", o->stride_x, o->stride_y);
+        fputc('\n', fp);
     }
     for (size_t i = 0; i < p->nmeta; i++) {
         fprintf(fp, ".meta %s=", p->meta[i].key);

@@ -87,6 +87,8 @@ static void assert_same_program(const mp2_program *a, const mp2_program *b)
     assert_int_equal(a->output.type, b->output.type);
     assert_int_equal(a->output.tile_w, b->output.tile_w);
     assert_int_equal(a->output.tile_h, b->output.tile_h);
+    assert_int_equal(a->output.stride_x, b->output.stride_x);
+    assert_int_equal(a->output.stride_y, b->output.stride_y);
     assert_int_equal(a->nmeta, b->nmeta);
     for (size_t i = 0; i < a->nmeta; i++) {
         assert_string_equal(a->meta[i].key, b->meta[i].key);
@@ -167,7 +169,7 @@ static void test_built_program_round_trip(void **state)
     p.pmem.pes = 4096;
     p.pmem.bytes = 100;
     p.pmem.crc32 = 0xdeadbeef;
-    p.output = (mp2_output){1, 64, 64, 128, PIX_F32, 1, 1, 0};
+    p.output = (mp2_output){1, 64, 64, 128, PIX_F32, 1, 1, 0, 4, 2};
     trace_add_meta(&p, "alg", "wto");
     trace_add_meta(&p, "note", "has \"quotes\"; and a semicolon");
     trace_add_meta(&p, "empty", "");

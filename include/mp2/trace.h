@@ -40,10 +40,11 @@ typedef struct mp2_pmem_ref {
 /* Element type of a frame buffer in PE memory. */
 typedef enum mp2_pixtype { PIX_U8, PIX_F32 } mp2_pixtype;
 
-/* .output width=W height=H addr=A type=u8|f32 tile=TWxTH
- * Pixel (x, y) lives on the PE at column x / TW, row y / TH, at byte address
+/* .output width=W height=H addr=A type=u8|f32 tile=TWxTH [stride=SXxSY]
+ * Pixel (x, y) lives on the PE at column (x / TW) * SX, row (y / TH) * SY, at byte address
  * A + ((y % TH) * TW + (x % TW)) * sizeof(type).  f32 pixels are written as
- * round(255 * clamp(v, 0, 1)). */
+ * round(255 * clamp(v, 0, 1)).  The stride (default 1x1) lets the frame buffer sit on every
+ * SX-th column and SY-th row of PEs (the front z-block of each ray in the renderer's layout). */
 typedef struct mp2_output {
     int present;
     uint32_t width, height;
@@ -51,6 +52,7 @@ typedef struct mp2_output {
     mp2_pixtype type;
     uint32_t tile_w, tile_h;
     uint32_t line;
+    uint32_t stride_x, stride_y;
 } mp2_output;
 
 /* A whole trace program. */
