@@ -64,3 +64,23 @@ static inline float fre(simtest *t, unsigned r, uint32_t pe)
 }
 
 #endif
+
+/* Run a program given as trace text on machine m (already set up).  Returns sim_run's
+ * result; a parse or setup failure fails the test. */
+static inline int simtest_text(simtest *t, const mp2_machine *m, const char *text)
+{
+    memset(t, 0, sizeof *t);
+    t->m = *m;
+    if (trace_parse(&t->p, "test.trace", text, strlen(text)) != 0)
+        fail_msg("cannot parse test program");
+    if (sim_init(&t->s, &t->m, &t->p, NULL, 1) != 0)
+        fail_msg("sim_init failed");
+    t->rc = sim_run(&t->s);
+    return t->rc;
+}
+
+static inline void core_machine(mp2_machine *m)
+{
+    if (machine_load(m, CORE_CFG) != 0)
+        fail_msg("cannot load " CORE_CFG);
+}
