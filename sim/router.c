@@ -2,11 +2,13 @@
  * cluster of PEs (4x4 on the MP-2: 1024 ports at 16K PEs).
  *
  * Model, per operation: every active PE has one request (send a word to PE dest, or fetch a
- * word from PE src).  Requests queue at their cluster's port in PE order.  In each round
- * every source port with a pending request offers its oldest one; a destination port accepts
- * at most one connection per round, and among offers to the same destination port the
- * lowest-numbered source port wins (deterministic arbitration); the others lose (a conflict)
- * and offer the same request again next round.  A round costs router.setup (opening the
+ * word from PE src).  Requests queue at their cluster's port in PE order.  A destination port
+ * accepts at most one connection per round.  In each round the source ports, in port order
+ * (deterministic arbitration: the lower-numbered port wins a contested destination), each
+ * open one connection: the oldest pending request whose destination port is still free.  A
+ * port whose oldest request is blocked counts a conflict; blocked requests retry in a later
+ * round.  A permutation therefore takes at least (PEs per cluster) rounds, and close to that
+ * when destinations spread evenly over the ports.  A round costs router.setup (opening the
  * circuit through the stages) plus ceil(32 / router.bits_per_clock) clocks of data.  The
  * operation costs cost.rsend (or cost.rfetch) plus rounds x that.
  * The middle stage is not modelled separately (router.middle = 0): only port conflicts. */
@@ -52,17 +54,21 @@ static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *
         rounds++;
         uint32_t tag = (uint32_t)rounds;
         for (uint32_t q = 0; q < nports; q++) {
-            if (n->qlen[q] == 0)
+            uint32_t len = n->qlen[q];
+            if (len == 0)
                 continue;
-            uint32_t p = n->queue[n->qhead[q]];
-            uint32_t dport = port_of(m, target[p]);
-            if (n->port_busy[dport] == tag) {
-                if (st)
-                    st->router_conflicts++;
+            uint32_t *req = n->queue + n->qhead[q];
+            /* The port connects its oldest request whose destination port is still free in
+             * this round; if the oldest one is blocked, that is a conflict. */
+            uint32_t k = 0;
+            while (k < len && n->port_busy[port_of(m, target[req[k]])] == tag)
+                k++;
+            if (k > 0 && st)
+                st->router_conflicts++;
+            if (k == len)
                 continue;
-            }
-            n->port_busy[dport] = tag;
-            n->qhead[q]++;
+            n->port_busy[port_of(m, target[req[k]])] = tag;
+            memmove(req + k, req + k + 1, (len - k - 1) * sizeof *req);
             n->qlen[q]--;
             pending--;
         }
