@@ -86,9 +86,8 @@ int main(int argc, char **argv)
     int have_img = 0;
     memset(&img, 0, sizeof img);
     memset(&sim, 0, sizeof sim);
-    trace_init(&prog, trace_path);
     if (trace_load(&prog, trace_path) != 0)
-        goto out;
+        return MP2_EXIT_INPUT; /* nothing to free: a failed load cleans up after itself */
     if (machine_path) {
         if (machine_load(&m, machine_path) != 0)
             goto out;
