@@ -317,7 +317,10 @@ int main(int argc, char **argv)
     if (parse_args(argc, argv, &o) != 0) return MP2_EXIT_INPUT;
     run r;
     memset(&r, 0, sizeof r);
-    if (run_all(&o, &r) != 0) return MP2_EXIT_INPUT;
+    if (run_all(&o, &r) != 0) {
+        vol_free(&r.vol); /* the only allocation before the first check that can fail */
+        return MP2_EXIT_INPUT;
+    }
     int rc = MP2_EXIT_OK;
     if (o.prefix) {
         char png[4096];

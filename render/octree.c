@@ -122,7 +122,8 @@ void oct_build(const vol_t *vol, const lay_t *l, int threshold, oct_set *o)
                     if (v != MIXED && v != EMPTY)
                         emit(&b, x, y, z, top, v);
                 }
-        qsort(b.out + start, b.n - start, sizeof *b.out, by_level);
+        if (b.n > start)
+            qsort(b.out + start, b.n - start, sizeof *b.out, by_level);
         o->first[pe + 1] = b.n;
     }
     o->node = b.out;

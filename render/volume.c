@@ -232,7 +232,7 @@ static void u16_to_u8(const uint8_t *b, size_t count, int big, uint8_t *out)
     for (size_t i = 0; i < count; i++) {
         unsigned v = big ? (unsigned)(b[2 * i] << 8 | b[2 * i + 1])
                          : (unsigned)(b[2 * i + 1] << 8 | b[2 * i]);
-        out[i] = mx ? (uint8_t)((v * 255u + mx / 2) / mx) : 0;
+        out[i] = (uint8_t)(mx ? (v * 255u + mx / 2) / mx : 0u);
     }
 }
 
