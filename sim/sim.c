@@ -40,11 +40,13 @@ int sim_check_program(const mp2_machine *m, const mp2_program *p)
         uint32_t px = o->type == PIX_F32 ? 4 : 1;
         if (o->tile_w == 0 || o->tile_h == 0 || o->width == 0 || o->height == 0)
             return mp2_error("%s:%u: .output has an empty size or tile", f, o->line);
-        if ((o->width + o->tile_w - 1) / o->tile_w > m->nxproc ||
-            (o->height + o->tile_h - 1) / o->tile_h > m->nyproc)
-            return mp2_error("%s:%u: .output %ux%u in %ux%u tiles needs more than the %ux%u "
-                             "PE grid", f, o->line, o->width, o->height, o->tile_w, o->tile_h,
-                             m->nxproc, m->nyproc);
+        uint64_t sx = o->stride_x ? o->stride_x : 1, sy = o->stride_y ? o->stride_y : 1;
+        if ((uint64_t)((o->width - 1) / o->tile_w) * sx >= m->nxproc ||
+            (uint64_t)((o->height - 1) / o->tile_h) * sy >= m->nyproc)
+            return mp2_error("%s:%u: .output %ux%u in %ux%u tiles (PE stride %llux%llu) needs "
+                             "more than the %ux%u PE grid", f, o->line, o->width, o->height,
+                             o->tile_w, o->tile_h, (unsigned long long)sx,
+                             (unsigned long long)sy, m->nxproc, m->nyproc);
         if ((uint64_t)o->addr + (uint64_t)o->tile_w * o->tile_h * px > m->pmem_bytes)
             return mp2_error("%s:%u: .output tile at address %u does not fit in %u bytes of "
                              "PMEM", f, o->line, o->addr, m->pmem_bytes);
@@ -447,9 +449,10 @@ uint8_t *sim_frame(mp2_sim *s, uint32_t *w, uint32_t *h)
     MP2_ASSERT(o->present);
     uint8_t *pix = mp2_malloc((size_t)o->width * o->height);
     uint32_t px = o->type == PIX_F32 ? 4 : 1;
+    uint32_t sx = o->stride_x ? o->stride_x : 1, sy = o->stride_y ? o->stride_y : 1;
     for (uint32_t y = 0; y < o->height; y++)
         for (uint32_t x = 0; x < o->width; x++) {
-            uint32_t p = (y / o->tile_h) * s->pe.nx + x / o->tile_w;
+            uint32_t p = (y / o->tile_h) * sy * s->pe.nx + (x / o->tile_w) * sx;
             size_t a = o->addr + ((size_t)(y % o->tile_h) * o->tile_w + x % o->tile_w) * px;
             const uint8_t *q = s->pe.pmem + (size_t)p * s->pe.pmem_bytes + a;
             uint8_t v;

@@ -172,7 +172,12 @@ static void test_program_checks(void **state)
         {".mp2trace 1\n.machine pmem=100000\n    halt\n",
          "test.trace:2: trace needs 100000 bytes of PMEM per PE; machine core-1k has 65536"},
         {".mp2trace 1\n.output width=64 height=32 addr=0 type=u8 tile=1x1\n    halt\n",
-         "test.trace:2: .output 64x32 in 1x1 tiles needs more than the 32x32 PE grid"},
+         "test.trace:2: .output 64x32 in 1x1 tiles (PE stride 1x1) needs more than the 32x32 "
+         "PE grid"},
+        {".mp2trace 1\n.output width=32 height=16 addr=0 type=u8 tile=2x1 stride=4x2\n"
+         "    halt\n",
+         "test.trace:2: .output 32x16 in 2x1 tiles (PE stride 4x2) needs more than the 32x32 "
+         "PE grid"},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         mp2_program p;

@@ -420,6 +420,35 @@ static void test_broadcast_identity(void **state)
     simtest_free(&t);
 }
 
+/* The frame buffer read back from PMEM, with tiles and a PE stride. */
+static void test_frame(void **state)
+{
+    (void)state;
+    mp2_machine m;
+    core_machine(&m);
+    simtest t;
+    const char *text = ".mp2trace 1\n"
+                       ".output width=16 height=8 addr=10 type=u8 tile=2x1 stride=4x4\n"
+                       "    iproc r0\n"
+                       "    sli s0, 10\n"
+                       "    st8 r0, s0, 0\n"       /* pixel x%2 = 0: p & 255 */
+                       "    addi r1, r0, 1\n"
+                       "    st8 r1, s0, 1\n"       /* pixel x%2 = 1: p + 1 */
+                       "    halt\n";
+    assert_int_equal(simtest_text(&t, &m, text), 0);
+    uint32_t w, h;
+    uint8_t *pix = sim_frame(&t.s, &w, &h);
+    assert_int_equal(w, 16);
+    assert_int_equal(h, 8);
+    for (uint32_t y = 0; y < 8; y++)
+        for (uint32_t x = 0; x < 16; x++) {
+            uint32_t pe = (y * 4) * 32 + (x / 2) * 4;
+            assert_int_equal(pix[y * 16 + x], (pe + x % 2) & 255);
+        }
+    free(pix);
+    simtest_free(&t);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -434,6 +463,7 @@ int main(void)
         cmocka_unit_test(test_direct_fault),
         cmocka_unit_test(test_enable_faults),
         cmocka_unit_test(test_broadcast_identity),
+        cmocka_unit_test(test_frame),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
