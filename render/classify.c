@@ -1,5 +1,6 @@
 /* classify.c — the transfer function (opacity ramp, intensity v/255) and optional shading. */
 #include "mp2/classify.h"
+#include "mp2/sample.h"
 #include "mp2/util.h"
 
 #include <math.h>
@@ -26,12 +27,14 @@ int cls_tf_parse(const char *s, cls_tf *tf)
     return 0;
 }
 
+/* The tables in f32, exactly as the SIMD program's PPS builds them (include/mp2/sample.h). */
 float cls_alpha(const cls_tf *tf, unsigned v)
 {
-    double r = ((double)v - tf->t0) / (tf->t1 - tf->t0);
-    if (r < 0) r = 0;
-    if (r > 1) r = 1;
-    return (float)(tf->amax * r);
+    smp_tf t;
+    float a, c;
+    smp_tf_init(&t, tf->t0, tf->t1, tf->amax);
+    smp_lut(&t, v, &a, &c);
+    return a;
 }
 
 float cls_color(unsigned v)

@@ -1,6 +1,7 @@
 /* warp.c — native permutation warping: resampling through M, block compositing and
  * binary-tree combining of ray segments. */
 #include "mp2/warp.h"
+#include "mp2/sample.h"
 #include "mp2/util.h"
 
 #include <math.h>
@@ -30,42 +31,43 @@ uint8_t warp_pixel(double c)
     return (uint8_t)(v < 0 ? 0 : v > 255 ? 255 : v);
 }
 
-void warp_sample(const cls_vol *cv, int trilinear, const double p[3], float *a, float *c)
+void warp_point(const view_t *vw, const int32_t s[3], float p[3])
+{
+    smp_view sv;
+    smp_view_init(&sv, vw->r, vw->c);
+    smp_recon(&sv, s, p);
+}
+
+/* Classified value at integer coordinates, 0 outside the cube. */
+static inline void voxel_at(const cls_vol *cv, int32_t x, int32_t y, int32_t z, float *a,
+                            float *c)
 {
     int32_t n = (int32_t)cv->n;
-    if (!trilinear) {
-        int32_t q[3];
-        for (int k = 0; k < 3; k++) {
-            double f = floor(p[k] + 0.5);
-            if (f < 0 || f >= n) { *a = *c = 0; return; }
-            q[k] = (int32_t)f;
-        }
-        size_t i = vol_index(cv->n, (uint32_t)q[0], (uint32_t)q[1], (uint32_t)q[2]);
-        *a = cv->alpha[i];
-        *c = cv->color[i];
+    if (x < 0 || y < 0 || z < 0 || x >= n || y >= n || z >= n) {
+        *a = *c = 0.0f;
         return;
     }
-    double f[3];
-    int32_t i0[3];
-    for (int k = 0; k < 3; k++) {
-        double fl = floor(p[k]);
-        if (fl < -1 || fl >= n) { *a = *c = 0; return; }
-        i0[k] = (int32_t)fl;
-        f[k] = p[k] - fl;
+    size_t i = vol_index(cv->n, (uint32_t)x, (uint32_t)y, (uint32_t)z);
+    *a = cv->alpha[i];
+    *c = cv->color[i];
+}
+
+void warp_sample(const cls_vol *cv, int trilinear, const float p[3], float *a, float *c)
+{
+    int32_t q[3];
+    if (!trilinear) {
+        smp_zoh_index(p, q);
+        voxel_at(cv, q[0], q[1], q[2], a, c);
+        return;
     }
-    double sa = 0, sc = 0;
-    for (int k = 0; k < 8; k++) {
-        int32_t x = i0[0] + (k & 1), y = i0[1] + ((k >> 1) & 1), z = i0[2] + (k >> 2);
-        double w = ((k & 1) ? f[0] : 1 - f[0]) * ((k & 2) ? f[1] : 1 - f[1]) *
-                   ((k & 4) ? f[2] : 1 - f[2]);
-        if (w == 0 || x < 0 || y < 0 || z < 0 || x >= n || y >= n || z >= n)
-            continue;
-        size_t i = vol_index(cv->n, (uint32_t)x, (uint32_t)y, (uint32_t)z);
-        sa += w * cv->alpha[i];
-        sc += w * cv->color[i];
-    }
-    *a = (float)sa;
-    *c = (float)sc;
+    float f[3], va[2][2][2], vc[2][2][2];
+    smp_tri_base(p, q, f);
+    for (int dz = 0; dz < 2; dz++)
+        for (int dy = 0; dy < 2; dy++)
+            for (int dx = 0; dx < 2; dx++)
+                voxel_at(cv, q[0] + dx, q[1] + dy, q[2] + dz, &va[dz][dy][dx], &vc[dz][dy][dx]);
+    *a = smp_tri(va, f);
+    *c = smp_tri(vc, f);
 }
 
 static void screen_alloc(warp_screen *s, uint32_t n, uint32_t pes)
@@ -108,9 +110,8 @@ static void margin_pass(const cls_vol *cv, const view_t *vw, const lay_t *l, int
                 view_minv(vw, sp, q);
                 if (view_inside(cv->n, q))
                     continue; /* an object voxel that sends nothing (octree: empty) */
-                double p[3];
-                float a, c;
-                view_tinv(vw, sp, p);
+                float p[3], a, c;
+                warp_point(vw, sp, p);
                 warp_sample(cv, tri, p, &a, &c);
                 s->samples++;
                 s->margin++;
@@ -132,9 +133,8 @@ void warp_screen_build(const cls_vol *cv, const view_t *vw, const lay_t *l, warp
                     int32_t q[3] = { x, y, z }, sp[3];
                     view_m(vw, q, sp);
                     if (!view_inside(n, sp)) continue;
-                    double p[3];
-                    float a, c;
-                    view_tinv(vw, sp, p);
+                    float p[3], a, c;
+                    warp_point(vw, sp, p);
                     warp_sample(cv, tri, p, &a, &c);
                     s->samples++;
                     put(s, sp, a, c, lay_pe_of_voxel(l, q));
@@ -148,11 +148,10 @@ void warp_screen_build(const cls_vol *cv, const view_t *vw, const lay_t *l, warp
         for (uint32_t k = plan->first[pe]; k < plan->first[pe + 1]; k++) {
             const oct_node *nd = &o->node[plan->list[k]];
             int32_t pi[3], sp[3], org[3];
-            double p[3];
-            float a, c;
+            float p[3], a, c;
             oct_point(l, nd, pi);
             view_m(vw, pi, sp);
-            view_tinv(vw, sp, p);
+            warp_point(vw, sp, p);
             warp_sample(cv, tri, p, &a, &c);
             s->samples++;
             oct_origin(l, nd, org);
@@ -243,9 +242,8 @@ void warp_direct(const cls_vol *cv, const view_t *vw, int trilinear, uint8_t *im
             double C = 0, A = 0;
             for (uint32_t z = 0; z < n; z++) {
                 int32_t sp[3] = { (int32_t)i, (int32_t)j, (int32_t)z };
-                double p[3];
-                float a, c;
-                view_tinv(vw, sp, p);
+                float p[3], a, c;
+                warp_point(vw, sp, p);
                 warp_sample(cv, trilinear, p, &a, &c);
                 C += (1 - A) * (double)a * (double)c;
                 A += (1 - A) * (double)a;

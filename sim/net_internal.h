@@ -14,6 +14,10 @@ struct mp2_net {
     uint32_t *queue;      /* router: pending requests grouped by source port */
     uint32_t *qhead, *qlen;  /* per source port: first index into queue, pending count */
     uint32_t *port_busy;  /* router: round in which a destination port was last claimed */
+    uint64_t *hkey;       /* router stores: open-addressing set of (PE, address) written */
+    uint32_t *htag;       /* epoch of each slot */
+    uint32_t hsize;       /* slots, a power of two >= 2 pes */
+    uint32_t hepoch;
     float *fbuf;          /* reductions: f32 tree */
     uint8_t *fhave;
 };

@@ -76,18 +76,25 @@ static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *
     return rounds;
 }
 
-static uint64_t charge(mp2_net *n, mp2_class cls, uint64_t rounds, uint32_t words,
-                       mp2_netstats *st)
+/* Cycles of an operation: cost.<class> + rounds x (setup + clocks for the message bits). */
+static uint64_t charge_bits(mp2_net *n, mp2_class cls, uint64_t rounds, uint32_t words,
+                            uint32_t bits, mp2_netstats *st)
 {
     const mp2_machine *m = n->m;
-    uint64_t cycles = m->cost[cls] + rounds * (m->router_setup +
-                                               word_clocks(m->router_bits_per_clock));
+    uint32_t b = m->router_bits_per_clock ? m->router_bits_per_clock : 1;
+    uint64_t cycles = m->cost[cls] + rounds * (m->router_setup + (bits + b - 1) / b);
     if (st) {
         st->router_cycles += cycles;
         st->router_rounds += rounds;
         st->router_words += words;
     }
     return cycles;
+}
+
+static uint64_t charge(mp2_net *n, mp2_class cls, uint64_t rounds, uint32_t words,
+                       mp2_netstats *st)
+{
+    return charge_bits(n, cls, rounds, words, 32, st);
 }
 
 static int check_targets(const mp2_net *n, const uint32_t *t, const uint8_t *active,
@@ -149,5 +156,111 @@ int rtr_fetch(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint32_t *sr
         }
     uint64_t rounds = route_rounds(n, n->tmp, active, st);
     *cycles = charge(n, CLASS_RFETCH, rounds, words, st);
+    return 0;
+}
+
+/* Bits of a PE memory address: ceil(log2(pmem_bytes)). */
+static uint32_t addr_bits(uint32_t pmem_bytes)
+{
+    uint32_t k = 0;
+    while (k < 32 && (1ull << k) < pmem_bytes)
+        k++;
+    return k;
+}
+
+/* Check every active request: target PE in range and [addr + imm, + width) inside memory. */
+static int check_mem(const mp2_net *n, uint32_t pmem_bytes, unsigned width, const uint32_t *t,
+                     const uint32_t *addr, uint32_t imm, const uint8_t *active,
+                     uint32_t *bad_pe, int *bad_kind)
+{
+    for (uint32_t p = 0; p < n->m->pes; p++) {
+        if (!active[p])
+            continue;
+        if (t[p] >= n->m->pes) {
+            *bad_pe = p;
+            *bad_kind = 1;
+            return -1;
+        }
+        if ((uint64_t)(uint32_t)(addr[p] + imm) + width > pmem_bytes) {
+            *bad_pe = p;
+            *bad_kind = 2;
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* Insert (pe, address) into this operation's set; returns 1 if it was already there. */
+static int seen_before(mp2_net *n, uint32_t pe, uint32_t a)
+{
+    uint64_t key = (uint64_t)pe << 32 | a;
+    uint32_t h = (uint32_t)((key * 0x9E3779B97F4A7C15ull) >> 40) & (n->hsize - 1);
+    while (n->htag[h] == n->hepoch) {
+        if (n->hkey[h] == key)
+            return 1;
+        h = (h + 1) & (n->hsize - 1);
+    }
+    n->htag[h] = n->hepoch;
+    n->hkey[h] = key;
+    return 0;
+}
+
+int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, uint32_t *hw, unsigned width,
+              const uint32_t *dest, const uint32_t *addr, uint32_t imm, const uint32_t *val,
+              const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
+              mp2_netstats *st)
+{
+    const mp2_machine *m = n->m;
+    if (check_mem(n, pmem_bytes, width, dest, addr, imm, active, bad_pe, bad_kind) != 0)
+        return -1;
+    if (++n->hepoch == 0) {
+        memset(n->htag, 0, n->hsize * sizeof *n->htag);
+        n->hepoch = 1;
+    }
+    /* The columns may alias each other: read each sender's three values before any write;
+     * the writes go to memory, never to the register columns, so reading as we go is safe. */
+    uint32_t words = 0;
+    for (uint32_t p = 0; p < m->pes; p++) {
+        if (!active[p])
+            continue;
+        uint32_t t = dest[p], a = addr[p] + imm, v = val[p];
+        words++;
+        if (seen_before(n, t, a)) {
+            if (st)
+                st->router_collisions++;
+            continue;
+        }
+        memcpy(pmem + (size_t)t * pmem_bytes + a, &v, width);
+        if (hw && hw[t] < a + width)
+            hw[t] = a + width;
+    }
+    uint64_t rounds = route_rounds(n, dest, active, st);
+    *cycles = charge_bits(n, CLASS_RSEND, rounds, words, 32 + addr_bits(pmem_bytes), st);
+    return 0;
+}
+
+int rtr_load(mp2_net *n, const uint8_t *pmem, uint32_t pmem_bytes, unsigned width,
+             uint32_t *dst, const uint32_t *src, const uint32_t *addr, uint32_t imm,
+             const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
+             mp2_netstats *st)
+{
+    const mp2_machine *m = n->m;
+    if (check_mem(n, pmem_bytes, width, src, addr, imm, active, bad_pe, bad_kind) != 0)
+        return -1;
+    /* dst may alias src or addr: snapshot the targets and addresses first. */
+    memcpy(n->tmp, src, (size_t)m->pes * sizeof *src);
+    memcpy(n->tmp2, addr, (size_t)m->pes * sizeof *addr);
+    uint32_t words = 0;
+    for (uint32_t p = 0; p < m->pes; p++) {
+        if (!active[p])
+            continue;
+        uint32_t v = 0;
+        memcpy(&v, pmem + (size_t)n->tmp[p] * pmem_bytes + n->tmp2[p] + imm, width);
+        dst[p] = v;
+        words++;
+    }
+    uint64_t rounds = route_rounds(n, n->tmp, active, st);
+    /* the request carries the address out, the data comes back on the same circuit */
+    *cycles = charge_bits(n, CLASS_RFETCH, rounds, words, 32 + addr_bits(pmem_bytes), st);
     return 0;
 }

@@ -30,6 +30,11 @@ mp2_net *net_new(const mp2_machine *m)
     n->qhead = mp2_calloc(ports, sizeof *n->qhead);
     n->qlen = mp2_calloc(ports, sizeof *n->qlen);
     n->port_busy = mp2_calloc(ports, sizeof *n->port_busy);
+    n->hsize = 1;
+    while (n->hsize < 2 * m->pes)
+        n->hsize <<= 1;
+    n->hkey = mp2_calloc(n->hsize, sizeof *n->hkey);
+    n->htag = mp2_calloc(n->hsize, sizeof *n->htag);
     n->fbuf = mp2_calloc(m->pes, sizeof *n->fbuf);
     n->fhave = mp2_calloc(m->pes, sizeof *n->fhave);
     return n;
@@ -46,6 +51,8 @@ void net_free(mp2_net *n)
     free(n->qhead);
     free(n->qlen);
     free(n->port_busy);
+    free(n->hkey);
+    free(n->htag);
     free(n->fbuf);
     free(n->fhave);
     free(n);

@@ -50,6 +50,24 @@ int rtr_send(mp2_net *n, uint32_t *dstreg, const uint32_t *dest, const uint32_t 
 int rtr_fetch(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint32_t *srcreg,
               const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, mp2_netstats *st);
 
+/* Router store into PE memory: every active PE p writes the low `width` bytes of val[p] into
+ * PE dest[p]'s memory at addr[p] + imm (inactive destinations receive).  The message carries
+ * the address too (ceil(log2(PMEM bytes)) bits).  Two senders to one byte range of one PE:
+ * the lower-numbered sender wins and each loser counts as a collision.  Faults, writing
+ * nothing: *bad_kind 1 = destination PE out of range, 2 = address outside PE memory; *bad_pe
+ * is the sender.  hw[] (per-PE high-water marks) is raised at the destinations. */
+int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, uint32_t *hw, unsigned width,
+              const uint32_t *dest, const uint32_t *addr, uint32_t imm, const uint32_t *val,
+              const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
+              mp2_netstats *st);
+
+/* Router load from PE memory: every active PE p sets dst[p] to the `width` bytes (zero-
+ * extended) at addr[p] + imm in PE src[p]'s memory.  Same faults as rtr_store. */
+int rtr_load(mp2_net *n, const uint8_t *pmem, uint32_t pmem_bytes, unsigned width,
+             uint32_t *dst, const uint32_t *src, const uint32_t *addr, uint32_t imm,
+             const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
+             mp2_netstats *st);
+
 /* Reductions over the active PEs to one ACU value (results for an empty set as in isa.def).
  * op is one of OP_gor, OP_radd, OP_raddf, OP_rmax, OP_rmaxf, OP_rmin, OP_rminf, OP_count,
  * OP_first.  Returns the value; *cycles gets the tree latency. */

@@ -40,9 +40,12 @@ typedef struct warp_screen {
     uint64_t margin;   /* screen voxels computed by margin processors */
 } warp_screen;
 
-/* Resample one point of the classified volume (zero-order or trilinear; corners outside the
- * cube count as 0). */
-void warp_sample(const cls_vol *cv, int trilinear, const double p[3], float *a, float *c);
+/* Reconstruction point p = T⁻¹s of screen voxel s, in f32 (include/mp2/sample.h: the same
+ * operations the SIMD program performs). */
+void warp_point(const view_t *vw, const int32_t s[3], float p[3]);
+/* Resample one point of the classified volume (zero-order or trilinear, f32 in the order of
+ * include/mp2/sample.h; corners outside the cube count as 0). */
+void warp_sample(const cls_vol *cv, int trilinear, const float p[3], float *a, float *c);
 
 /* Warp: baseline (o == NULL) or octree variant (o with owners set by a balance plan, and the
  * plan's per-owner lists giving the processing order). */
