@@ -165,6 +165,10 @@ void emit_rsi(emit_t *e, mp2_opcode op, int r, int s, int32_t imm)
 {
     put(e, op, "rsi", A(U8(r), U8(s)), (uint32_t)imm);
 }
+void emit_rrri(emit_t *e, mp2_opcode op, int d, int a, int b, int32_t imm)
+{
+    put(e, op, "rrri", A(U8(d), U8(a), U8(b)), (uint32_t)imm);
+}
 void emit_rrdi(emit_t *e, mp2_opcode op, int d, int a, mp2_dir dir, uint32_t dist)
 {
     put(e, op, "rrdi", A(U8(d), U8(a), U8(dir)), dist);

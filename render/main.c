@@ -10,6 +10,7 @@
 #include "mp2/view.h"
 #include "mp2/volume.h"
 #include "mp2/warp.h"
+#include "mp2/gen.h"
 
 #include <errno.h>
 #include <stdlib.h>
@@ -17,7 +18,8 @@
 #include <time.h>
 
 static const char usage[] =
-    "usage: pwarp --native [options] [-o PREFIX]\n"
+    "usage: pwarp [options] -o PREFIX          render natively and write the frame's trace\n"
+    "       pwarp --native [options] [-o PREFIX] native image and JSON only\n"
     "  --volume SPEC     phantom:head|sphere|box64, mrbrain, engine, brainsmall (`make data`),\n"
     "                    raw:PATH:NXxNYxNZ[:u8|u16le|u16be], den:PATH, nifti:PATH\n"
     "                    (default phantom:head)\n"
@@ -31,14 +33,16 @@ static const char usage[] =
     "  --view rx,ry,rz   degrees, R = Rz*Ry*Rx (default 0,0,0)\n"
     "  --tf t0,t1,amax   transfer function (default 20,100,0.3)\n"
     "  --shade           diffuse shading in the preprocessing stage (default off)\n"
-    "  --native          render natively (required: trace generation is not implemented yet)\n"
+    "  --native          render natively only: no trace\n"
+    "  --pmem B          PE memory of the target machine for the trace (default 65536)\n"
     "  -o PREFIX         write PREFIX.native.png, PREFIX.json (and, with --lb static,\n"
-    "                    PREFIX.lb_before.png and PREFIX.lb_after.png)\n"
+    "                    PREFIX.lb_before.png and PREFIX.lb_after.png); without --native\n"
+    "                    also PREFIX.trace and PREFIX.pmem for bin/mp2sim\n"
     "  -h, --help        this text\n";
 
 typedef struct opts {
     const char *volume, *prefix;
-    uint32_t size, pes, take;
+    uint32_t size, pes, take, pmem;
     warp_alg alg;
     int threshold, lb, precomposite, native;
     double view[3];
@@ -119,15 +123,18 @@ static int parse_args(int argc, char **argv, opts *o)
             o->lb = k;
         } else if (!strcmp(a, "--view")) {
             if (view_parse(v, o->view)) return -1;
+        } else if (!strcmp(a, "--pmem")) {
+            long bytes;
+            if (parse_long(a, v, 1024, 1 << 20, &bytes)) return -1;
+            o->pmem = (uint32_t)bytes;
         } else if (!strcmp(a, "--tf")) {
             if (cls_tf_parse(v, &o->tf)) return -1;
         } else {
             return mp2_error("%s: unknown option (see --help)", a);
         }
     }
-    if (!o->native)
-        return mp2_error("trace generation is not implemented yet; run with --native for the "
-                         "native image and JSON");
+    if (!o->native && !o->prefix)
+        return mp2_error("trace generation needs -o PREFIX (or --native for the image only)");
     return 0;
 }
 
@@ -336,6 +343,19 @@ int main(int argc, char **argv)
         }
     }
     print_summary(&o, &r);
+    if (rc == 0 && !o.native) {
+        gen_opts g = {o.alg, o.threshold, o.lb, o.precomposite, o.pmem ? o.pmem : 65536, o.take};
+        gen_report rep;
+        memset(&rep, 0, sizeof rep);
+        if (gen_frame(&r.vol, &o.tf, &r.vw, &r.lay, &g, o.prefix, &rep) != 0) {
+            rc = MP2_EXIT_INPUT;
+        } else {
+            printf("  trace: %s.trace, %llu instructions; %s.pmem, %u bytes per PE (ghost %u, "
+                   "margin processors %llu, at most %u per PE)\n",
+                   o.prefix, (unsigned long long)rep.insns, o.prefix, rep.pmem_used, rep.ghost,
+                   (unsigned long long)rep.margin_total, rep.margin_max);
+        }
+    }
     free(r.img);
     free(r.base);
     warp_screen_free(&r.scr);

@@ -582,6 +582,47 @@ int pe_op_rfetch(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
     return 0;
 }
 
+/* Router access to another PE's memory: rD, rA (the PE), rB + imm (the address). */
+static int remote_mem(mp2_sim *s, const mp2_insn *in, unsigned width, int store,
+                      uint64_t *cycles)
+{
+    mp2_pe *pe = &s->pe;
+    uint64_t c = 0;
+    uint32_t bad = 0;
+    int kind = 0;
+    const uint32_t *target = pe_col(pe, in->a[1]), *addr = pe_col(pe, in->a[2]);
+    int rc = store ? rtr_store(s->net, pe->pmem, pe->pmem_bytes, pe->hw, width, target, addr,
+                               in->imm, pe_col(pe, in->a[0]), pe_active(pe), &c, &bad, &kind,
+                               &s->st.net)
+                   : rtr_load(s->net, pe->pmem, pe->pmem_bytes, width, pe_col(pe, in->a[0]),
+                              target, addr, in->imm, pe_active(pe), &c, &bad, &kind,
+                              &s->st.net);
+    if (rc != 0) {
+        if (kind == 1)
+            return route_fault(s, bad, target, store ? "store to" : "load from");
+        return sim_fault(s, "PE %u: router %u-byte %s PE %u at address %u is outside PE "
+                         "memory (%u bytes)", bad, width, store ? "store to" : "load from",
+                         target[bad], addr[bad] + in->imm, pe->pmem_bytes);
+    }
+    *cycles += c;
+    return 0;
+}
+
+int pe_op_rstx32(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
+{
+    return remote_mem(s, in, 4, 1, cycles);
+}
+
+int pe_op_rldx8(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
+{
+    return remote_mem(s, in, 1, 0, cycles);
+}
+
+int pe_op_rldx32(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
+{
+    return remote_mem(s, in, 4, 0, cycles);
+}
+
 #define REDUCE(name)                                                                          \
     int pe_op_##name(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)                        \
     {                                                                                         \

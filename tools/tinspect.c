@@ -7,6 +7,7 @@
 #include <sys/stat.h>
 
 #include "mp2/isa.h"
+#include "mp2/profile.h"
 #include "mp2/trace.h"
 #include "mp2/util.h"
 
@@ -20,6 +21,12 @@ static void usage(FILE *fp)
             "                               op class, instruction, source comment\n"
             "  summary [--json] FILE.trace  instruction mix by unit and op class, regions,\n"
             "                               the .pmem image, the .output and .meta keys\n"
+            "  annotate FILE.trace FILE.prof   the listing with each line's cycles, share of\n"
+            "                               the total, SIMD efficiency, masked PE-cycles and\n"
+            "                               communication (X-net/router cycles, router rounds,\n"
+            "                               conflicts) from an mp2sim --profile\n"
+            "  hot FILE.trace FILE.prof [-n N]  the top N lines by cycles and by masked\n"
+            "                               PE-cycles\n"
             "  isa [--markdown]             the instruction set reference (from isa.def)\n"
             "  mkpmem OUT.pmem --pes P --bytes B [--fill zero|index|random:SEED] [--zlib]\n"
             "                               write a PE memory image for a hand-written trace\n"
@@ -372,6 +379,8 @@ static const verb verbs[] = {
     {"summary", cmd_summary},
     {"isa", cmd_isa},
     {"mkpmem", cmd_mkpmem},
+    {"annotate", NULL},
+    {"hot", NULL},
 };
 
 int main(int argc, char **argv)
@@ -393,7 +402,10 @@ int main(int argc, char **argv)
                     usage(stdout);
                     return 0;
                 }
-            int rc = verbs[i].fn(argc - 2, argv + 2);
+            /* the profile verbs take the verb as argv[0] */
+            int rc = verbs[i].fn ? verbs[i].fn(argc - 2, argv + 2)
+                     : strcmp(argv[1], "annotate") == 0 ? tinspect_annotate(argc - 1, argv + 1)
+                                                        : tinspect_hot(argc - 1, argv + 1);
             if (fflush(stdout) != 0 || ferror(stdout))
                 return mp2_error("write error on standard output"), MP2_EXIT_INTERNAL;
             return rc;

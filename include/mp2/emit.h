@@ -72,6 +72,7 @@ void emit_rri(emit_t *e, mp2_opcode op, int d, int a, int32_t imm);        /* rr
 void emit_rrf(emit_t *e, mp2_opcode op, int d, int a, float imm);          /* rrf */
 void emit_rrm(emit_t *e, mp2_opcode op, int d, int a, mp2_round mode);     /* rrm */
 void emit_rsi(emit_t *e, mp2_opcode op, int r, int s, int32_t imm);        /* rsi */
+void emit_rrri(emit_t *e, mp2_opcode op, int d, int a, int b, int32_t imm);  /* rrri */
 void emit_rrdi(emit_t *e, mp2_opcode op, int d, int a, mp2_dir dir, uint32_t dist); /* rrdi */
 void emit_si(emit_t *e, mp2_opcode op, int d, int32_t imm);                /* si */
 void emit_ss(emit_t *e, mp2_opcode op, int d, int a);                      /* ss */
