@@ -32,8 +32,9 @@
 #include "mp2/sample.h"
 #include "mp2/trace.h"
 #include "mp2/util.h"
+#include "gen_internal.h"
 
-static uint32_t ilog2(uint32_t v)
+uint32_t gen_ilog2(uint32_t v)
 {
     uint32_t k = 0;
     while ((1u << k) < v)
@@ -44,32 +45,9 @@ static uint32_t ilog2(uint32_t v)
 
 /* ---- what the generator measures on the host before writing the program ---- */
 
-typedef struct gen_ctx {
-    const vol_t *vol;
-    const view_t *vw;
-    const lay_t *l;
-    const gen_opts *o;
-    smp_view sv;
-    smp_tf tf;
-    int tri;
-    /* margin processors, grouped by owner PE */
-    uint32_t *mcount;       /* [pes] */
-    uint32_t *mfirst;       /* [pes + 1] */
-    int32_t (*mq)[3];       /* [total] coordinates */
-    uint32_t mmax;
-    uint64_t mtotal;
-    /* shear tables: coordinate range used by each step */
-    int32_t qmin[VIEW_MAX_OPS], qmax[VIEW_MAX_OPS];
-    /* stored block */
-    int32_t G;              /* ghost layer width */
-    uint32_t E[3];          /* stored block edges: bs + 2G */
-    /* PMEM addresses */
-    uint32_t a_const, a_luta, a_lutc, a_shear[VIEW_MAX_OPS], a_vox, a_margin, a_scra, a_scrc,
-        a_colc, a_cola, a_fb;
-} gen_ctx;
 
-enum { C_OX = 0, C_OY = 4, C_OZ = 8, C_GX = 12, C_GY = 16, C_GZ = 20, C_NM = 24, C_BZ = 28,
-       CONST_BYTES = 32 };
+
+
 
 /* Apply M step by step, recording the coordinate range each shear step reads. */
 static void track_m(gen_ctx *g, const int32_t q[3], int32_t out[3])
@@ -290,20 +268,9 @@ static void fill_pe(const gen_ctx *g, uint32_t pe, uint8_t *m)
 
 /* ---- the program ---- */
 
-/* Registers that live through the warp stage. */
-typedef struct regs {
-    int o[3];   /* block origin */
-    int og[3];  /* origin − G: stored-block coordinates = q − og */
-} regs;
 
-/* ACU loop helpers: for (s = 0; s < n; s++) { body } */
-typedef struct aloop {
-    int s, t;
-    const char *top;
-    int32_t n;
-} aloop;
 
-static void loop_begin(emit_t *e, aloop *lp, const char *name, int32_t n)
+void gen_loop_begin(emit_t *e, gen_loop *lp, const char *name, int32_t n)
 {
     lp->s = emit_sreg(e);
     lp->t = emit_sreg(e);
@@ -313,7 +280,7 @@ static void loop_begin(emit_t *e, aloop *lp, const char *name, int32_t n)
     emit_place(e, lp->top);
 }
 
-static void loop_end(emit_t *e, aloop *lp)
+void gen_loop_end(emit_t *e, gen_loop *lp)
 {
     emit_ssi(e, OP_saddi, lp->s, lp->s, 1);
     emit_ssi(e, OP_slti, lp->t, lp->s, lp->n);
@@ -323,7 +290,7 @@ static void loop_end(emit_t *e, aloop *lp)
 }
 
 /* 1.0 PPS: the classification tables, on every PE. */
-static void emit_pps(gen_ctx *g, emit_t *e)
+void gen_pps(gen_ctx *g, emit_t *e)
 {
     emit_stage(e, "1.0 PPS: classify, opacity and intensity tables (Fig. 4)");
     emit_n(e, OP_region, "pps");
@@ -333,8 +300,8 @@ static void emit_pps(gen_ctx *g, emit_t *e)
     emit_rf(e, OP_lif, zero, 0.0f);
     emit_rf(e, OP_lif, one, 1.0f);
     emit_rf(e, OP_lif, den, g->tf.den);
-    aloop lp;
-    loop_begin(e, &lp, "pps", 256);
+    gen_loop lp;
+    gen_loop_begin(e, &lp, "pps", 256);
     int sa = emit_sreg(e);
     emit_rs(e, OP_lis, v, lp.s);
     emit_rr(e, OP_itof, v, v);
@@ -348,14 +315,14 @@ static void emit_pps(gen_ctx *g, emit_t *e)
     emit_rsi(e, OP_st32, x, sa, (int32_t)g->a_luta);
     emit_rsi(e, OP_st32, c, sa, (int32_t)g->a_lutc);
     emit_sfree(e, sa);
-    loop_end(e, &lp);
+    gen_loop_end(e, &lp);
     emit_n(e, OP_endregion, "pps");
     emit_free(e, v), emit_free(e, x), emit_free(e, c), emit_free(e, k255), emit_free(e, zero);
     emit_free(e, one), emit_free(e, den);
 }
 
 /* 2.1: π′ = Mπ on the registers q[3] (in place). */
-static void emit_assign(gen_ctx *g, emit_t *e, int q[3])
+void gen_assign(gen_ctx *g, emit_t *e, int q[3])
 {
     emit_stage(e, "2.1 processor assignment: screen voxel = M(processor), shear steps (Fig. 4)");
     int t = emit_reg(e);
@@ -377,7 +344,7 @@ static void emit_assign(gen_ctx *g, emit_t *e, int q[3])
 }
 
 /* 2.2: p = T⁻¹ s in f32 exactly as smp_recon. */
-static void emit_recon(gen_ctx *g, emit_t *e, const int s[3], int p[3])
+void gen_recon(gen_ctx *g, emit_t *e, const int s[3], int p[3])
 {
     emit_stage(e, "2.2 reconstruction point p = inverse view transform of the screen voxel");
     int d[3], t = emit_reg(e), u = emit_reg(e);
@@ -400,7 +367,7 @@ static void emit_recon(gen_ctx *g, emit_t *e, const int s[3], int p[3])
 }
 
 /* Address in VOX of the voxel at integer coordinates idx[3] (overwrites idx). */
-static void emit_vox_addr(gen_ctx *g, emit_t *e, const regs *R, int idx[3], int addr)
+void gen_vox_addr(gen_ctx *g, emit_t *e, const gen_regs *R, int idx[3], int addr)
 {
     for (int a = 0; a < 3; a++)
         emit_rrr(e, OP_sub, idx[a], idx[a], R->og[a]);
@@ -411,7 +378,7 @@ static void emit_vox_addr(gen_ctx *g, emit_t *e, const regs *R, int idx[3], int 
 }
 
 /* Classified value of the voxel at VOX + addr + off: alpha and color registers. */
-static void emit_lookup(gen_ctx *g, emit_t *e, int addr, int32_t off, int a, int c)
+void gen_lookup(gen_ctx *g, emit_t *e, int addr, int32_t off, int a, int c)
 {
     emit_rri(e, OP_ldx8, a, addr, (int32_t)g->a_vox + off);
     emit_rri(e, OP_shli, a, a, 2);
@@ -419,7 +386,7 @@ static void emit_lookup(gen_ctx *g, emit_t *e, int addr, int32_t off, int a, int
     emit_rri(e, OP_ldx32, a, a, (int32_t)g->a_luta);
 }
 
-static void emit_lerp(emit_t *e, int d, int a, int b, int t, int tmp)
+void gen_lerp(emit_t *e, int d, int a, int b, int t, int tmp)
 {
     emit_rrr(e, OP_fsub, tmp, b, a);
     emit_rrr(e, OP_fmul, tmp, t, tmp);
@@ -427,7 +394,7 @@ static void emit_lerp(emit_t *e, int d, int a, int b, int t, int tmp)
 }
 
 /* 2.3: resample opacity and intensity at p (registers freed: p). */
-static void emit_resample(gen_ctx *g, emit_t *e, const regs *R, const int p[3], int alpha,
+void gen_resample(gen_ctx *g, emit_t *e, const gen_regs *R, const int p[3], int alpha,
                           int color)
 {
     int idx[3], addr = emit_reg(e);
@@ -439,8 +406,8 @@ static void emit_resample(gen_ctx *g, emit_t *e, const regs *R, const int p[3], 
             emit_rrf(e, OP_faddi, idx[a], p[a], 0.5f);
             emit_rrm(e, OP_ftoi, idx[a], idx[a], RND_DOWN);
         }
-        emit_vox_addr(g, e, R, idx, addr);
-        emit_lookup(g, e, addr, 0, alpha, color);
+        gen_vox_addr(g, e, R, idx, addr);
+        gen_lookup(g, e, addr, 0, alpha, color);
     } else {
         emit_stage(e, "2.3 resample: trilinear, opacity and intensity separately");
         int f[3];
@@ -450,14 +417,14 @@ static void emit_resample(gen_ctx *g, emit_t *e, const regs *R, const int p[3], 
             emit_rr(e, OP_itof, f[a], idx[a]);
             emit_rrr(e, OP_fsub, f[a], p[a], f[a]);
         }
-        emit_vox_addr(g, e, R, idx, addr);
+        gen_vox_addr(g, e, R, idx, addr);
         int va[8], vc[8];
         for (int k = 0; k < 8; k++) {
             int32_t off = (k & 1) + ((k >> 1) & 1) * (int32_t)g->E[0] +
                           ((k >> 2) & 1) * (int32_t)(g->E[0] * g->E[1]);
             va[k] = emit_reg(e);
             vc[k] = emit_reg(e);
-            emit_lookup(g, e, addr, off, va[k], vc[k]);
+            gen_lookup(g, e, addr, off, va[k], vc[k]);
         }
         int tmp = emit_reg(e);
         int *vv[2] = {va, vc};
@@ -465,13 +432,13 @@ static void emit_resample(gen_ctx *g, emit_t *e, const regs *R, const int p[3], 
         for (int w = 0; w < 2; w++) {
             int *v = vv[w];
             /* corners k = dx + 2 dy + 4 dz; x, then y, then z, as smp_tri */
-            emit_lerp(e, v[0], v[0], v[1], f[0], tmp);
-            emit_lerp(e, v[2], v[2], v[3], f[0], tmp);
-            emit_lerp(e, v[4], v[4], v[5], f[0], tmp);
-            emit_lerp(e, v[6], v[6], v[7], f[0], tmp);
-            emit_lerp(e, v[0], v[0], v[2], f[1], tmp);
-            emit_lerp(e, v[4], v[4], v[6], f[1], tmp);
-            emit_lerp(e, out[w], v[0], v[4], f[2], tmp);
+            gen_lerp(e, v[0], v[0], v[1], f[0], tmp);
+            gen_lerp(e, v[2], v[2], v[3], f[0], tmp);
+            gen_lerp(e, v[4], v[4], v[5], f[0], tmp);
+            gen_lerp(e, v[6], v[6], v[7], f[0], tmp);
+            gen_lerp(e, v[0], v[0], v[2], f[1], tmp);
+            gen_lerp(e, v[4], v[4], v[6], f[1], tmp);
+            gen_lerp(e, out[w], v[0], v[4], f[2], tmp);
         }
         emit_free(e, tmp);
         for (int k = 0; k < 8; k++)
@@ -485,36 +452,36 @@ static void emit_resample(gen_ctx *g, emit_t *e, const regs *R, const int p[3], 
 }
 
 /* 2.4: if the screen voxel s lies in the screen cube, send (alpha, color) to its PE. */
-static void emit_send(gen_ctx *g, emit_t *e, const int s[3], int alpha, int color)
+void gen_send(gen_ctx *g, emit_t *e, const int s[3], int alpha, int color)
 {
     const lay_t *l = g->l;
     emit_stage(e, "2.4 send resampled opacity and intensity to the screen processor");
     int t = emit_reg(e), in = emit_reg(e);
     emit_rrr(e, OP_or, t, s[0], s[1]);
     emit_rrr(e, OP_or, t, t, s[2]);
-    emit_rri(e, OP_shri, t, t, (int32_t)ilog2(l->n));
+    emit_rri(e, OP_shri, t, t, (int32_t)gen_ilog2(l->n));
     emit_rri(e, OP_eqi, in, t, 0);
     emit_r(e, OP_if, in);
     int b[3], lo[3], dest = emit_reg(e), addr = emit_reg(e);
     for (int a = 0; a < 3; a++) {
         b[a] = emit_reg(e);
         lo[a] = emit_reg(e);
-        emit_rri(e, OP_shri, b[a], s[a], (int32_t)ilog2(l->bs[a]));
+        emit_rri(e, OP_shri, b[a], s[a], (int32_t)gen_ilog2(l->bs[a]));
         emit_rri(e, OP_andi, lo[a], s[a], (int32_t)l->bs[a] - 1);
     }
     /* pe_x = bx·zx + bz mod zx, pe_y = by·zy + bz div zx, dest = pe_y·gx + pe_x */
-    emit_rri(e, OP_shli, b[0], b[0], (int32_t)ilog2(l->zx));
+    emit_rri(e, OP_shli, b[0], b[0], (int32_t)gen_ilog2(l->zx));
     emit_rri(e, OP_andi, t, b[2], (int32_t)l->zx - 1);
     emit_rrr(e, OP_add, b[0], b[0], t);
-    emit_rri(e, OP_shli, b[1], b[1], (int32_t)ilog2(l->zy));
-    emit_rri(e, OP_shri, t, b[2], (int32_t)ilog2(l->zx));
+    emit_rri(e, OP_shli, b[1], b[1], (int32_t)gen_ilog2(l->zy));
+    emit_rri(e, OP_shri, t, b[2], (int32_t)gen_ilog2(l->zx));
     emit_rrr(e, OP_add, b[1], b[1], t);
-    emit_rri(e, OP_shli, dest, b[1], (int32_t)ilog2(l->gx));
+    emit_rri(e, OP_shli, dest, b[1], (int32_t)gen_ilog2(l->gx));
     emit_rrr(e, OP_add, dest, dest, b[0]);
     /* local index ((lz·bs1 + ly)·bs0 + lx), 4 bytes each */
-    emit_rri(e, OP_shli, addr, lo[2], (int32_t)ilog2(l->bs[1]));
+    emit_rri(e, OP_shli, addr, lo[2], (int32_t)gen_ilog2(l->bs[1]));
     emit_rrr(e, OP_add, addr, addr, lo[1]);
-    emit_rri(e, OP_shli, addr, addr, (int32_t)ilog2(l->bs[0]));
+    emit_rri(e, OP_shli, addr, addr, (int32_t)gen_ilog2(l->bs[0]));
     emit_rrr(e, OP_add, addr, addr, lo[0]);
     emit_rri(e, OP_shli, addr, addr, 2);
     emit_rrri(e, OP_rstx32, alpha, dest, addr, (int32_t)g->a_scra);
@@ -526,24 +493,24 @@ static void emit_send(gen_ctx *g, emit_t *e, const int s[3], int alpha, int colo
 }
 
 /* One virtual processor at q[3] (registers consumed as the screen voxel). */
-static void emit_processor(gen_ctx *g, emit_t *e, const regs *R, int q[3])
+void gen_processor(gen_ctx *g, emit_t *e, const gen_regs *R, int q[3])
 {
     int p[3], alpha = emit_reg(e), color = emit_reg(e);
-    emit_assign(g, e, q);
+    gen_assign(g, e, q);
     for (int a = 0; a < 3; a++)
         p[a] = emit_reg(e);
-    emit_recon(g, e, q, p);
-    emit_resample(g, e, R, p, alpha, color);
+    gen_recon(g, e, q, p);
+    gen_resample(g, e, R, p, alpha, color);
     for (int a = 0; a < 3; a++)
         emit_free(e, p[a]);
-    emit_send(g, e, q, alpha, color);
+    gen_send(g, e, q, alpha, color);
     emit_free(e, alpha), emit_free(e, color);
 }
 
-static void emit_warp(gen_ctx *g, emit_t *e)
+void gen_warp(gen_ctx *g, emit_t *e)
 {
     const lay_t *l = g->l;
-    regs R;
+    gen_regs R;
     int zero = emit_sreg(e);
     emit_stage(e, "2.0 VWS: load the block origin");
     emit_n(e, OP_region, "warp");
@@ -555,11 +522,11 @@ static void emit_warp(gen_ctx *g, emit_t *e)
         emit_rsi(e, OP_ld32, R.og[a], zero, (int32_t)g->a_const + C_GX + 4 * a);
     }
     /* every voxel of the block: ACU loops over z, y, x */
-    aloop lz, ly, lx;
+    gen_loop lz, ly, lx;
     int q[3];
-    loop_begin(e, &lz, "vz", (int32_t)l->bs[2]);
-    loop_begin(e, &ly, "vy", (int32_t)l->bs[1]);
-    loop_begin(e, &lx, "vx", (int32_t)l->bs[0]);
+    gen_loop_begin(e, &lz, "vz", (int32_t)l->bs[2]);
+    gen_loop_begin(e, &ly, "vy", (int32_t)l->bs[1]);
+    gen_loop_begin(e, &lx, "vx", (int32_t)l->bs[0]);
     emit_stage(e, "2.0 VWS: virtual processor = block origin + (x, y, z)");
     int ls[3] = {lx.s, ly.s, lz.s};
     for (int a = 0; a < 3; a++) {
@@ -567,20 +534,20 @@ static void emit_warp(gen_ctx *g, emit_t *e)
         emit_rs(e, OP_lis, q[a], ls[a]);
         emit_rrr(e, OP_add, q[a], q[a], R.o[a]);
     }
-    emit_processor(g, e, &R, q);
+    gen_processor(g, e, &R, q);
     for (int a = 0; a < 3; a++)
         emit_free(e, q[a]);
-    loop_end(e, &lx);
-    loop_end(e, &ly);
-    loop_end(e, &lz);
+    gen_loop_end(e, &lx);
+    gen_loop_end(e, &ly);
+    gen_loop_end(e, &lz);
     /* margin processors: PEs next to the cube's faces compute the screen voxels M's image
      * of the cube does not reach */
     if (g->mmax > 0) {
         int cnt = emit_reg(e), act = emit_reg(e), ms = emit_sreg(e);
         emit_stage(e, "2.0 VWS: margin processors outside the cube");
         emit_rsi(e, OP_ld32, cnt, zero, (int32_t)g->a_const + C_NM);
-        aloop lm;
-        loop_begin(e, &lm, "margin", (int32_t)g->mmax);
+        gen_loop lm;
+        gen_loop_begin(e, &lm, "margin", (int32_t)g->mmax);
         emit_rs(e, OP_lis, act, lm.s);
         emit_rrr(e, OP_lt, act, act, cnt);
         emit_r(e, OP_if, act);
@@ -589,11 +556,11 @@ static void emit_warp(gen_ctx *g, emit_t *e)
             q[a] = emit_reg(e);
             emit_rsi(e, OP_ld32, q[a], ms, (int32_t)g->a_margin + 4 * a);
         }
-        emit_processor(g, e, &R, q);
+        gen_processor(g, e, &R, q);
         for (int a = 0; a < 3; a++)
             emit_free(e, q[a]);
         emit_none(e, OP_endif);
-        loop_end(e, &lm);
+        gen_loop_end(e, &lm);
         emit_free(e, cnt), emit_free(e, act);
         emit_sfree(e, ms);
     }
@@ -604,7 +571,7 @@ static void emit_warp(gen_ctx *g, emit_t *e)
 }
 
 /* 3.0: composite the screen block's ray segments, then the binary tree across z-blocks. */
-static void emit_composite(gen_ctx *g, emit_t *e)
+void gen_composite(gen_ctx *g, emit_t *e)
 {
     const lay_t *l = g->l;
     uint32_t F = l->bs[0] * l->bs[1];
@@ -613,8 +580,8 @@ static void emit_composite(gen_ctx *g, emit_t *e)
     int C = emit_reg(e), A = emit_reg(e), a = emit_reg(e), c = emit_reg(e), t = emit_reg(e),
         one = emit_reg(e), sa = emit_sreg(e), sz = emit_sreg(e);
     emit_rf(e, OP_lif, one, 1.0f);
-    aloop lc;
-    loop_begin(e, &lc, "seg", (int32_t)F);
+    gen_loop lc;
+    gen_loop_begin(e, &lc, "seg", (int32_t)F);
     emit_rf(e, OP_lif, C, 0.0f);
     emit_rf(e, OP_lif, A, 0.0f);
     emit_ssi(e, OP_sshli, sa, lc.s, 2);
@@ -631,7 +598,7 @@ static void emit_composite(gen_ctx *g, emit_t *e)
     }
     emit_rsi(e, OP_st32, C, sa, (int32_t)g->a_colc);
     emit_rsi(e, OP_st32, A, sa, (int32_t)g->a_cola);
-    loop_end(e, &lc);
+    gen_loop_end(e, &lc);
 
     /* The tree: at level k the PE with bz ≡ 0 (mod 2^(k+1)) takes its partner bz + 2^k
      * (further back along the ray) over the X-net and computes front over back. */
@@ -645,8 +612,8 @@ static void emit_composite(gen_ctx *g, emit_t *e)
         uint32_t dist = step < l->zx ? step : step / l->zx;
         emit_rri(e, OP_andi, m, bz, (int32_t)(2 * step - 1));
         emit_rri(e, OP_eqi, m, m, 0);
-        aloop lt;
-        loop_begin(e, &lt, "tree", (int32_t)F);
+        gen_loop lt;
+        gen_loop_begin(e, &lt, "tree", (int32_t)F);
         emit_ssi(e, OP_sshli, sa, lt.s, 2);
         emit_rsi(e, OP_ld32, C, sa, (int32_t)g->a_colc);
         emit_rsi(e, OP_ld32, A, sa, (int32_t)g->a_cola);
@@ -661,11 +628,11 @@ static void emit_composite(gen_ctx *g, emit_t *e)
         emit_rsi(e, OP_st32, C, sa, (int32_t)g->a_colc);
         emit_rsi(e, OP_st32, A, sa, (int32_t)g->a_cola);
         emit_none(e, OP_endif);
-        loop_end(e, &lt);
+        gen_loop_end(e, &lt);
     }
     emit_stage(e, "3.0 CS: pixel = round(255 C) into the frame buffer");
-    aloop lp;
-    loop_begin(e, &lp, "pixel", (int32_t)F);
+    gen_loop lp;
+    gen_loop_begin(e, &lp, "pixel", (int32_t)F);
     emit_ssi(e, OP_sshli, sa, lp.s, 2);
     emit_rsi(e, OP_ld32, C, sa, (int32_t)g->a_colc);
     emit_rrf(e, OP_fmuli, C, C, 255.0f);
@@ -673,7 +640,7 @@ static void emit_composite(gen_ctx *g, emit_t *e)
     emit_rri(e, OP_maxi, C, C, 0);
     emit_rri(e, OP_mini, C, C, 255);
     emit_rsi(e, OP_st8, C, lp.s, (int32_t)g->a_fb);
-    loop_end(e, &lp);
+    gen_loop_end(e, &lp);
     emit_n(e, OP_endregion, "composite");
     emit_free(e, C), emit_free(e, A), emit_free(e, a), emit_free(e, c), emit_free(e, t);
     emit_free(e, one), emit_free(e, bz), emit_free(e, m), emit_free(e, Cb), emit_free(e, Ab);
@@ -720,9 +687,9 @@ int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t 
     emit_init(&e, &p, o->pmem_bytes);
     int rc = layout_pmem(&g, &e);
     if (rc == 0) {
-        emit_pps(&g, &e);
-        emit_warp(&g, &e);
-        emit_composite(&g, &e);
+        gen_pps(&g, &e);
+        gen_warp(&g, &e);
+        gen_composite(&g, &e);
         emit_stage(&e, "end of frame");
         emit_none(&e, OP_halt);
         rc = emit_finish(&e);

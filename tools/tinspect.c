@@ -27,6 +27,8 @@ static void usage(FILE *fp)
             "                               conflicts) from an mp2sim --profile\n"
             "  hot FILE.trace FILE.prof [-n N]  the top N lines by cycles and by masked\n"
             "                               PE-cycles\n"
+            "  imgdiff A.png B.png [--tol N]  compare two grey images: exit 0 if no pixel\n"
+            "                               differs by more than N (default 1), else 1\n"
             "  isa [--markdown]             the instruction set reference (from isa.def)\n"
             "  mkpmem OUT.pmem --pes P --bytes B [--fill zero|index|random:SEED] [--zlib]\n"
             "                               write a PE memory image for a hand-written trace\n"
@@ -369,6 +371,62 @@ static int cmd_mkpmem(int argc, char **argv)
     return rc == 0 ? 0 : MP2_EXIT_INPUT;
 }
 
+/* ---- imgdiff ---- */
+
+static int cmd_imgdiff(int argc, char **argv)
+{
+    long tol = 1;
+    const char *f[2] = {NULL, NULL};
+    int nf = 0;
+    for (int i = 0; i < argc; i++) {
+        if (strcmp(argv[i], "--tol") == 0 && i + 1 < argc) {
+            char *end;
+            tol = strtol(argv[++i], &end, 10);
+            if (*end || tol < 0 || tol > 255) {
+                mp2_error("imgdiff: --tol needs 0..255, got '%s'", argv[i]);
+                return MP2_EXIT_INPUT;
+            }
+        } else if (nf < 2 && argv[i][0] != '-') {
+            f[nf++] = argv[i];
+        } else {
+            mp2_error("imgdiff: unexpected argument '%s' (see tinspect --help)", argv[i]);
+            return MP2_EXIT_INPUT;
+        }
+    }
+    if (nf != 2) {
+        mp2_error("imgdiff: expected two PNG files (see tinspect --help)");
+        return MP2_EXIT_INPUT;
+    }
+    uint8_t *a = NULL, *b = NULL;
+    uint32_t aw, ah, bw, bh;
+    int rc = MP2_EXIT_INPUT;
+    if (mp2_png_read_gray8(f[0], &a, &aw, &ah) != 0 || mp2_png_read_gray8(f[1], &b, &bw, &bh) != 0)
+        goto out;
+    if (aw != bw || ah != bh) {
+        mp2_error("imgdiff: %s is %ux%u but %s is %ux%u", f[0], aw, ah, f[1], bw, bh);
+        goto out;
+    }
+    size_t n = (size_t)aw * ah, ndiff = 0;
+    int maxd = 0, mx = 0, my = 0;
+    for (size_t i = 0; i < n; i++) {
+        int d = abs((int)a[i] - (int)b[i]);
+        if (d)
+            ndiff++;
+        if (d > maxd)
+            maxd = d, mx = (int)(i % aw), my = (int)(i / aw);
+    }
+    printf("%s vs %s: %ux%u, max |a-b| = %d", f[0], f[1], aw, ah, maxd);
+    if (maxd)
+        printf(" (first at %d,%d: %d vs %d)", mx, my, a[(size_t)my * aw + (size_t)mx],
+               b[(size_t)my * aw + (size_t)mx]);
+    printf(", %zu of %zu pixels differ: %s\n", ndiff, n, maxd <= tol ? "within tolerance" : "DIFFERENT");
+    rc = maxd <= tol ? 0 : 1;
+out:
+    free(a);
+    free(b);
+    return rc;
+}
+
 typedef struct verb {
     const char *name;
     int (*fn)(int argc, char **argv);
@@ -379,6 +437,7 @@ static const verb verbs[] = {
     {"summary", cmd_summary},
     {"isa", cmd_isa},
     {"mkpmem", cmd_mkpmem},
+    {"imgdiff", cmd_imgdiff},
     {"annotate", NULL},
     {"hot", NULL},
 };
