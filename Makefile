@@ -21,7 +21,7 @@ PROGS    := $(BIN)/mp2sim $(BIN)/pwarp $(BIN)/tinspect
 TEST_SRC := $(wildcard tests/test_*.c)
 TESTS    := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 
-.PHONY: all test asan clean run bench data fuzz isadoc
+.PHONY: all test asan clean run traces bench data fuzz isadoc
 all: $(PROGS)
 
 $(BUILD)/%.o: %.c
@@ -56,6 +56,17 @@ test: $(PROGS) $(TESTS)
 asan:
 	$(MAKE) BUILD=build-asan BIN=build-asan/bin OPT="-O1 -g -fno-omit-frame-pointer" \
 	        SAN="-fsanitize=address,undefined -fno-sanitize-recover=undefined" test
+
+# The main job: the simulator on every trace in traces/ (or TRACE=...), one table; the frame
+# traces are generated first if they are absent (built-in phantom, no data needed).
+run: all
+	@[ -n "$(TRACE)" ] || ls traces/frames/*.trace >/dev/null 2>&1 || BIN=$(BIN) bash tools/gen-frames.sh
+	@BIN=$(BIN) TRACE=$(TRACE) bash tools/run.sh
+
+# Regenerate the committed frame traces (traces/frames/) and microbenchmarks (traces/bench/).
+traces: all
+	BIN=$(BIN) bash tools/gen-frames.sh
+	bash tools/gen-bench-traces.sh
 
 # Simulator speed on the committed benchmark traces (public tools only: bash, date).
 bench: all
