@@ -1,3 +1,4 @@
+#define _DEFAULT_SOURCE /* MAP_ANONYMOUS, madvise */
 /* pe.c — the PE array: plural instructions as loops over PEs on structure-of-arrays state.
  *
  * Element-wise operations run in chunks: the result of a chunk goes to a local buffer, then
@@ -5,6 +6,7 @@
  * compiler vectorize both loops even when the destination is also a source (add r1, r1, r2),
  * and when every PE is active the blend is a plain copy. */
 #include <math.h>
+#include <sys/mman.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -17,7 +19,26 @@
 
 enum { CHUNK = 256 };
 
-void pe_init(mp2_pe *pe, const mp2_machine *m)
+/* Map zeroed PE memory of `cap` bytes per PE.  An anonymous mapping: pages nobody touches
+ * are never backed by host memory.  The stride is not a power of two (a power-of-two stride
+ * puts the same word of every PE in one cache set), and with transparent huge pages a plural
+ * access to 16K PEs touches a few hundred TLB entries instead of 16K. */
+static uint8_t *map_pmem(uint32_t pes, uint32_t cap, size_t *stride, size_t *alloc)
+{
+    *stride = ((size_t)cap + 63) / 64 * 64 + 64;
+    *alloc = *stride * pes;
+    void *mem = mmap(NULL, *alloc, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (mem == MAP_FAILED) {
+        mp2_error("internal error: cannot map %zu bytes of PE memory", *alloc);
+        exit(MP2_EXIT_INTERNAL);
+    }
+#ifdef MADV_HUGEPAGE
+    madvise(mem, *alloc, MADV_HUGEPAGE);
+#endif
+    return mem;
+}
+
+void pe_init(mp2_pe *pe, const mp2_machine *m, uint32_t cap)
 {
     memset(pe, 0, sizeof *pe);
     pe->pes = m->pes;
@@ -25,8 +46,9 @@ void pe_init(mp2_pe *pe, const mp2_machine *m)
     pe->ny = m->nyproc;
     pe->pmem_bytes = m->pmem_bytes;
     pe->reg = mp2_calloc((size_t)MP2_NREGS * m->pes, sizeof *pe->reg);
-    /* calloc: pages of PMEM nobody touches are never backed by host memory */
-    pe->pmem = mp2_calloc((size_t)m->pes, m->pmem_bytes);
+    cap = (cap + 255) / 256 * 256;
+    pe->cap = cap < 256 ? 256 : cap > m->pmem_bytes ? m->pmem_bytes : cap;
+    pe->pmem = map_pmem(m->pes, pe->cap, &pe->stride, &pe->pmem_alloc);
     pe->active = mp2_malloc(m->pes);
     pe->mask = mp2_malloc((size_t)m->pes * sizeof *pe->mask);
     for (uint32_t p = 0; p < m->pes; p++)
@@ -40,7 +62,8 @@ void pe_init(mp2_pe *pe, const mp2_machine *m)
 void pe_free(mp2_pe *pe)
 {
     free(pe->reg);
-    free(pe->pmem);
+    if (pe->pmem)
+        munmap(pe->pmem, pe->pmem_alloc);
     free(pe->active);
     free(pe->mask);
     free(pe->saved);
@@ -48,11 +71,28 @@ void pe_free(mp2_pe *pe)
     memset(pe, 0, sizeof *pe);
 }
 
+void pe_ensure(mp2_pe *pe, uint64_t end)
+{
+    if (end <= pe->cap)
+        return;
+    MP2_ASSERT(end <= pe->pmem_bytes);
+    size_t stride, alloc;
+    uint8_t *mem = map_pmem(pe->pes, pe->pmem_bytes, &stride, &alloc);
+    for (uint32_t p = 0; p < pe->pes; p++)
+        memcpy(mem + (size_t)p * stride, pe->pmem + (size_t)p * pe->stride, pe->cap);
+    munmap(pe->pmem, pe->pmem_alloc);
+    pe->pmem = mem;
+    pe->stride = stride;
+    pe->pmem_alloc = alloc;
+    pe->cap = pe->pmem_bytes;
+}
+
 void pe_load_image(mp2_pe *pe, const uint8_t *data, uint32_t pes, uint32_t bytes)
 {
+    pe_ensure(pe, bytes);
     MP2_ASSERT(pes <= pe->pes && bytes <= pe->pmem_bytes);
     for (uint32_t p = 0; p < pes; p++)
-        memcpy(pe->pmem + (size_t)p * pe->pmem_bytes, data + (size_t)p * bytes, bytes);
+        memcpy(pe->pmem + (size_t)p * pe->stride, data + (size_t)p * bytes, bytes);
 }
 
 /* m[p] = EXPR for every PE p, counting the active ones into pe->nactive.  Full chunks have
@@ -385,12 +425,13 @@ static int direct(mp2_sim *s, const mp2_insn *in, unsigned width, int store)
     if ((uint64_t)addr + width > B)
         return mem_fault(s, first_active(pe), addr, width);
     const uint32_t top = addr + width;
+    pe_ensure(pe, top);
     uint32_t *R = pe_col(pe, in->a[0]);
     uint8_t *mem = pe->pmem + addr;
     for (uint32_t p = 0; p < P; p++) {
         if (!pe->mask[p])
             continue;
-        uint8_t *q = mem + (size_t)p * B;
+        uint8_t *q = mem + (size_t)p * pe->stride;
         if (store)
             memcpy(q, &R[p], width);
         else
@@ -407,24 +448,50 @@ static int indirect(mp2_sim *s, const mp2_insn *in, unsigned width, int store)
     mp2_pe *pe = &s->pe;
     const uint32_t P = pe->pes, B = pe->pmem_bytes;
     const uint32_t *A = pe_col(pe, in->a[1]);
+    uint64_t top = 0;
     for (uint32_t p = 0; p < P; p++) {
         uint32_t addr = A[p] + in->imm;
         if (pe->mask[p] && (uint64_t)addr + width > B)
             return mem_fault(s, p, addr, width);
+        if (pe->mask[p] && (uint64_t)addr + width > top)
+            top = (uint64_t)addr + width;
     }
+    pe_ensure(pe, top);
     uint32_t *R = pe_col(pe, in->a[0]);
-    for (uint32_t p = 0; p < P; p++) {
-        if (!pe->mask[p])
-            continue;
-        uint32_t addr = A[p] + in->imm;
-        uint8_t *q = pe->pmem + (size_t)p * B + addr;
-        if (store)
-            memcpy(q, &R[p], width);
-        else
-            R[p] = mem_get(q, width);
-        if (pe->hw[p] < addr + width)
-            pe->hw[p] = addr + width;
+    /* One loop per width and direction, so each access is a single load or store, with the
+     * memory of PE p + AHEAD prefetched: the accesses of different PEs are independent, and
+     * at 16K PEs they miss the host caches. */
+    enum { AHEAD = 32 };
+    uint8_t *base = pe->pmem;
+    const size_t S = pe->stride;
+    const uint32_t imm = in->imm;
+#define IND_LOOP(BODY)                                                                        \
+    for (uint32_t p = 0; p < P; p++) {                                                        \
+        if (p + AHEAD < P)                                                                    \
+            __builtin_prefetch(base + (size_t)(p + AHEAD) * S + (uint32_t)(A[p + AHEAD] + imm), \
+                               store);                                                        \
+        if (!pe->mask[p])                                                                     \
+            continue;                                                                         \
+        uint32_t addr = A[p] + imm;                                                           \
+        uint8_t *q = base + (size_t)p * S + addr;                                             \
+        BODY;                                                                                 \
+        if (pe->hw[p] < addr + width)                                                         \
+            pe->hw[p] = addr + width;                                                         \
     }
+    if (store) {
+        switch (width) {
+        case 1: IND_LOOP(*q = (uint8_t)R[p]) break;
+        case 2: IND_LOOP(uint16_t v = (uint16_t)R[p]; memcpy(q, &v, 2)) break;
+        default: IND_LOOP(memcpy(q, &R[p], 4)) break;
+        }
+    } else {
+        switch (width) {
+        case 1: IND_LOOP(R[p] = *q) break;
+        case 2: IND_LOOP(uint16_t v; memcpy(&v, q, 2); R[p] = v) break;
+        default: IND_LOOP(memcpy(&R[p], q, 4)) break;
+        }
+    }
+#undef IND_LOOP
     return 0;
 }
 
@@ -591,10 +658,19 @@ static int remote_mem(mp2_sim *s, const mp2_insn *in, unsigned width, int store,
     uint32_t bad = 0;
     int kind = 0;
     const uint32_t *target = pe_col(pe, in->a[1]), *addr = pe_col(pe, in->a[2]);
-    int rc = store ? rtr_store(s->net, pe->pmem, pe->pmem_bytes, pe->hw, width, target, addr,
+    const uint8_t *act = pe_active(pe);
+    uint64_t top = 0;
+    for (uint32_t p = 0; p < pe->pes; p++) {
+        uint64_t end = (uint64_t)(uint32_t)(addr[p] + in->imm) + width;
+        if (act[p] && end > top)
+            top = end;
+    }
+    if (top <= pe->pmem_bytes)
+        pe_ensure(pe, top); /* beyond: the router reports the fault */
+    int rc = store ? rtr_store(s->net, pe->pmem, pe->pmem_bytes, pe->stride, pe->hw, width, target, addr,
                                in->imm, pe_col(pe, in->a[0]), pe_active(pe), &c, &bad, &kind,
                                &s->st.net)
-                   : rtr_load(s->net, pe->pmem, pe->pmem_bytes, width, pe_col(pe, in->a[0]),
+                   : rtr_load(s->net, pe->pmem, pe->pmem_bytes, pe->stride, width, pe_col(pe, in->a[0]),
                               target, addr, in->imm, pe_active(pe), &c, &bad, &kind,
                               &s->st.net);
     if (rc != 0) {

@@ -205,7 +205,7 @@ static int seen_before(mp2_net *n, uint32_t pe, uint32_t a)
     return 0;
 }
 
-int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, uint32_t *hw, unsigned width,
+int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uint32_t *hw, unsigned width,
               const uint32_t *dest, const uint32_t *addr, uint32_t imm, const uint32_t *val,
               const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
               mp2_netstats *st)
@@ -230,7 +230,7 @@ int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, uint32_t *hw, unsi
                 st->router_collisions++;
             continue;
         }
-        memcpy(pmem + (size_t)t * pmem_bytes + a, &v, width);
+        memcpy(pmem + (size_t)t * stride + a, &v, width);
         if (hw && hw[t] < a + width)
             hw[t] = a + width;
     }
@@ -239,7 +239,8 @@ int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, uint32_t *hw, unsi
     return 0;
 }
 
-int rtr_load(mp2_net *n, const uint8_t *pmem, uint32_t pmem_bytes, unsigned width,
+int rtr_load(mp2_net *n, const uint8_t *pmem, uint32_t pmem_bytes, size_t stride,
+             unsigned width,
              uint32_t *dst, const uint32_t *src, const uint32_t *addr, uint32_t imm,
              const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
              mp2_netstats *st)
@@ -255,7 +256,7 @@ int rtr_load(mp2_net *n, const uint8_t *pmem, uint32_t pmem_bytes, unsigned widt
         if (!active[p])
             continue;
         uint32_t v = 0;
-        memcpy(&v, pmem + (size_t)n->tmp[p] * pmem_bytes + n->tmp2[p] + imm, width);
+        memcpy(&v, pmem + (size_t)n->tmp[p] * stride + n->tmp2[p] + imm, width);
         dst[p] = v;
         words++;
     }

@@ -92,7 +92,12 @@ int sim_init(mp2_sim *s, const mp2_machine *m, const mp2_program *p, const mp2_p
     s->m = m;
     s->prog = p;
     ev_init(&s->evq);
-    pe_init(&s->pe, m);
+    /* Lay out host memory for what the trace declares it needs; it grows if the program
+     * goes further. */
+    uint32_t cap = p->machine_pmem;
+    if (img && img->bytes > cap)
+        cap = img->bytes;
+    pe_init(&s->pe, m, cap);
     if (img) {
         pe_load_image(&s->pe, img->data, img->pes, img->bytes);
         s->st.pmem_image_bytes = img->bytes;
@@ -450,11 +455,12 @@ uint8_t *sim_frame(mp2_sim *s, uint32_t *w, uint32_t *h)
     uint8_t *pix = mp2_malloc((size_t)o->width * o->height);
     uint32_t px = o->type == PIX_F32 ? 4 : 1;
     uint32_t sx = o->stride_x ? o->stride_x : 1, sy = o->stride_y ? o->stride_y : 1;
+    pe_ensure(&s->pe, o->addr + (uint64_t)o->tile_w * o->tile_h * px);
     for (uint32_t y = 0; y < o->height; y++)
         for (uint32_t x = 0; x < o->width; x++) {
             uint32_t p = (y / o->tile_h) * sy * s->pe.nx + (x / o->tile_w) * sx;
             size_t a = o->addr + ((size_t)(y % o->tile_h) * o->tile_w + x % o->tile_w) * px;
-            const uint8_t *q = s->pe.pmem + (size_t)p * s->pe.pmem_bytes + a;
+            const uint8_t *q = s->pe.pmem + (size_t)p * s->pe.stride + a;
             uint8_t v;
             if (o->type == PIX_U8) {
                 v = *q;
@@ -482,7 +488,7 @@ void sim_end_state(mp2_sim *s, mp2_pmem_image *img)
     img->bytes = bytes;
     img->data = mp2_malloc((size_t)pe->pes * bytes + 1);
     for (uint32_t p = 0; p < pe->pes; p++)
-        memcpy(img->data + (size_t)p * bytes, pe->pmem + (size_t)p * pe->pmem_bytes, bytes);
+        memcpy(img->data + (size_t)p * bytes, pe->pmem + (size_t)p * pe->stride, bytes);
     img->regs = mp2_malloc((size_t)pe->pes * MP2_NREGS * sizeof *img->regs);
     for (uint32_t r = 0; r < MP2_NREGS; r++)
         for (uint32_t p = 0; p < pe->pes; p++)

@@ -8,6 +8,7 @@
 #ifndef MP2_NET_H
 #define MP2_NET_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #include "mp2/isa.h"
@@ -55,15 +56,17 @@ int rtr_fetch(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint32_t *sr
  * the address too (ceil(log2(PMEM bytes)) bits).  Two senders to one byte range of one PE:
  * the lower-numbered sender wins and each loser counts as a collision.  Faults, writing
  * nothing: *bad_kind 1 = destination PE out of range, 2 = address outside PE memory; *bad_pe
- * is the sender.  hw[] (per-PE high-water marks) is raised at the destinations. */
-int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, uint32_t *hw, unsigned width,
+ * is the sender.  hw[] (per-PE high-water marks) is raised at the destinations.  PE p's
+ * memory starts at pmem + p * stride. */
+int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uint32_t *hw, unsigned width,
               const uint32_t *dest, const uint32_t *addr, uint32_t imm, const uint32_t *val,
               const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
               mp2_netstats *st);
 
 /* Router load from PE memory: every active PE p sets dst[p] to the `width` bytes (zero-
  * extended) at addr[p] + imm in PE src[p]'s memory.  Same faults as rtr_store. */
-int rtr_load(mp2_net *n, const uint8_t *pmem, uint32_t pmem_bytes, unsigned width,
+int rtr_load(mp2_net *n, const uint8_t *pmem, uint32_t pmem_bytes, size_t stride,
+             unsigned width,
              uint32_t *dst, const uint32_t *src, const uint32_t *addr, uint32_t imm,
              const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
              mp2_netstats *st);

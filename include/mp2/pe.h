@@ -16,7 +16,13 @@ typedef struct mp2_pe {
     uint32_t nx, ny;       /* grid: PE p sits at column p % nx, row p / nx */
     uint32_t pmem_bytes;   /* bytes of PMEM per PE */
     uint32_t *reg;         /* register columns: r of PE p at reg[r * pes + p] */
-    uint8_t *pmem;         /* PE-major memory: byte a of PE p at pmem[p * pmem_bytes + a] */
+    uint32_t cap;          /* bytes per PE laid out on the host so far (<= pmem_bytes): the
+                              trace's declared need; grown to pmem_bytes by pe_ensure the first
+                              time a program goes beyond it */
+    size_t stride;         /* host bytes between two PEs' memories: cap plus one cache line,
+                              so that PEs do not alias in the host caches */
+    uint8_t *pmem;         /* PE-major memory: byte a of PE p at pmem[p * stride + a] */
+    size_t pmem_alloc;     /* bytes mapped for pmem */
     uint32_t *mask;        /* E-bit per PE as a word, 0 or 0xffffffff (what plural ops blend
                               with) */
     uint8_t *active;       /* the same as 0/1 bytes (what the networks read); refreshed from
@@ -31,7 +37,9 @@ typedef struct mp2_pe {
 } mp2_pe;
 
 /* Allocate for machine m; every PE active, registers and memory zero. */
-void pe_init(mp2_pe *pe, const mp2_machine *m);
+void pe_init(mp2_pe *pe, const mp2_machine *m, uint32_t cap);
+/* Make bytes [0, end) of every PE's memory addressable on the host (end <= pmem_bytes). */
+void pe_ensure(mp2_pe *pe, uint64_t end);
 void pe_free(mp2_pe *pe);
 /* Register column r. */
 static inline uint32_t *pe_col(mp2_pe *pe, unsigned r) { return pe->reg + (size_t)r * pe->pes; }
