@@ -90,7 +90,7 @@ int machine_spec(mp2_machine *m, uint32_t pes)
     m->xnet_setup = 3;
     m->xnet_hop = 1;
     m->router_bits_per_clock = 1;
-    m->router_setup = 30;
+    m->router_setup = 8;
     m->router_stages = 3;
     m->router_middle = 0;
     m->reduce_setup = 4;
