@@ -386,6 +386,50 @@ void gen_lookup(gen_ctx *g, emit_t *e, int addr, int32_t off, int a, int c)
     emit_rri(e, OP_ldx32, a, a, (int32_t)g->a_luta);
 }
 
+/* The voxels at VOX + addr + off[k] (k < n) into v[k]: from this PE's stored block, or, where
+ * the node lives in another PE's block (g->rflag), from the home PE's memory through the
+ * router ("overlapped storage ... can be replaced with additional communication").  Both
+ * sides of the plural if/else are issued. */
+static void fetch_voxels(gen_ctx *g, emit_t *e, int addr, const int32_t *off, int n, int *v)
+{
+    emit_stage(e, "2.3 resample: voxels of a node from its home PE's stored block (router)");
+    emit_r(e, OP_if, g->rflag);
+    for (int k = 0; k < n; k++)
+        emit_rrri(e, OP_rldx8, v[k], g->rhome, addr, (int32_t)g->a_vox + off[k]);
+    emit_stage(e, "2.3 resample: voxels of a node from this PE's stored block");
+    emit_none(e, OP_else);
+    for (int k = 0; k < n; k++)
+        emit_rri(e, OP_ldx8, v[k], addr, (int32_t)g->a_vox + off[k]);
+    emit_none(e, OP_endif);
+    emit_stage(e, "2.3 resample: classify the voxels through the tables");
+}
+
+static void lookup_loaded(gen_ctx *g, emit_t *e, int a, int c)
+{
+    emit_rri(e, OP_shli, a, a, 2);
+    emit_rri(e, OP_ldx32, c, a, (int32_t)g->a_lutc);
+    emit_rri(e, OP_ldx32, a, a, (int32_t)g->a_luta);
+}
+
+void gen_block_origin(gen_ctx *g, emit_t *e, int pe, int o[3])
+{
+    const lay_t *l = g->l;
+    int t = emit_reg(e);
+    /* px = pe mod gx, py = pe div gx; bx = px div zx, by = py div zy,
+     * bz = (py mod zy)·zx + px mod zx; origin = b·bs */
+    emit_rri(e, OP_andi, o[0], pe, (int32_t)l->gx - 1);
+    emit_rri(e, OP_shri, o[1], pe, (int32_t)gen_ilog2(l->gx));
+    emit_rri(e, OP_andi, o[2], o[1], (int32_t)l->zy - 1);
+    emit_rri(e, OP_shli, o[2], o[2], (int32_t)gen_ilog2(l->zx));
+    emit_rri(e, OP_andi, t, o[0], (int32_t)l->zx - 1);
+    emit_rrr(e, OP_add, o[2], o[2], t);
+    emit_rri(e, OP_shri, o[0], o[0], (int32_t)gen_ilog2(l->zx));
+    emit_rri(e, OP_shri, o[1], o[1], (int32_t)gen_ilog2(l->zy));
+    for (int a = 0; a < 3; a++)
+        emit_rri(e, OP_shli, o[a], o[a], (int32_t)gen_ilog2(l->bs[a]));
+    emit_free(e, t);
+}
+
 void gen_lerp(emit_t *e, int d, int a, int b, int t, int tmp)
 {
     emit_rrr(e, OP_fsub, tmp, b, a);
@@ -407,7 +451,13 @@ void gen_resample(gen_ctx *g, emit_t *e, const gen_regs *R, const int p[3], int 
             emit_rrm(e, OP_ftoi, idx[a], idx[a], RND_DOWN);
         }
         gen_vox_addr(g, e, R, idx, addr);
-        gen_lookup(g, e, addr, 0, alpha, color);
+        if (g->rflag >= 0) {
+            int32_t off0 = 0;
+            fetch_voxels(g, e, addr, &off0, 1, &alpha);
+            lookup_loaded(g, e, alpha, color);
+        } else {
+            gen_lookup(g, e, addr, 0, alpha, color);
+        }
     } else {
         emit_stage(e, "2.3 resample: trilinear, opacity and intensity separately");
         int f[3];
@@ -419,12 +469,20 @@ void gen_resample(gen_ctx *g, emit_t *e, const gen_regs *R, const int p[3], int 
         }
         gen_vox_addr(g, e, R, idx, addr);
         int va[8], vc[8];
+        int32_t offs[8];
         for (int k = 0; k < 8; k++) {
-            int32_t off = (k & 1) + ((k >> 1) & 1) * (int32_t)g->E[0] +
-                          ((k >> 2) & 1) * (int32_t)(g->E[0] * g->E[1]);
+            offs[k] = (k & 1) + ((k >> 1) & 1) * (int32_t)g->E[0] +
+                      ((k >> 2) & 1) * (int32_t)(g->E[0] * g->E[1]);
             va[k] = emit_reg(e);
             vc[k] = emit_reg(e);
-            gen_lookup(g, e, addr, off, va[k], vc[k]);
+            if (g->rflag < 0)
+                gen_lookup(g, e, addr, offs[k], va[k], vc[k]);
+        }
+        if (g->rflag >= 0) {
+            fetch_voxels(g, e, addr, offs, 8, va);
+            for (int k = 0; k < 8; k++)
+                lookup_loaded(g, e, va[k], vc[k]);
+            emit_stage(e, "2.3 resample: trilinear, opacity and intensity separately");
         }
         int tmp = emit_reg(e);
         int *vv[2] = {va, vc};
@@ -451,18 +509,20 @@ void gen_resample(gen_ctx *g, emit_t *e, const gen_regs *R, const int p[3], int 
     emit_free(e, addr);
 }
 
-/* 2.4: if the screen voxel s lies in the screen cube, send (alpha, color) to its PE. */
-void gen_send(gen_ctx *g, emit_t *e, const int s[3], int alpha, int color)
+/* 2.4: in = 1 where the screen voxel s lies in the screen cube. */
+void gen_screen_in(gen_ctx *g, emit_t *e, const int s[3], int in, int t)
 {
-    const lay_t *l = g->l;
-    emit_stage(e, "2.4 send resampled opacity and intensity to the screen processor");
-    int t = emit_reg(e), in = emit_reg(e);
     emit_rrr(e, OP_or, t, s[0], s[1]);
     emit_rrr(e, OP_or, t, t, s[2]);
-    emit_rri(e, OP_shri, t, t, (int32_t)gen_ilog2(l->n));
+    emit_rri(e, OP_shri, t, t, (int32_t)gen_ilog2(g->l->n));
     emit_rri(e, OP_eqi, in, t, 0);
-    emit_r(e, OP_if, in);
-    int b[3], lo[3], dest = emit_reg(e), addr = emit_reg(e);
+}
+
+/* 2.4: the screen PE of s and the byte offset of s in that PE's screen block. */
+void gen_screen_dest(gen_ctx *g, emit_t *e, const int s[3], int dest, int addr, int t)
+{
+    const lay_t *l = g->l;
+    int b[3], lo[3];
     for (int a = 0; a < 3; a++) {
         b[a] = emit_reg(e);
         lo[a] = emit_reg(e);
@@ -484,12 +544,23 @@ void gen_send(gen_ctx *g, emit_t *e, const int s[3], int alpha, int color)
     emit_rri(e, OP_shli, addr, addr, (int32_t)gen_ilog2(l->bs[0]));
     emit_rrr(e, OP_add, addr, addr, lo[0]);
     emit_rri(e, OP_shli, addr, addr, 2);
+    for (int a = 0; a < 3; a++)
+        emit_free(e, b[a]), emit_free(e, lo[a]);
+}
+
+/* 2.4: if the screen voxel s lies in the screen cube, send (alpha, color) to its PE. */
+void gen_send(gen_ctx *g, emit_t *e, const int s[3], int alpha, int color)
+{
+    emit_stage(e, "2.4 send resampled opacity and intensity to the screen processor");
+    int t = emit_reg(e), in = emit_reg(e);
+    gen_screen_in(g, e, s, in, t);
+    emit_r(e, OP_if, in);
+    int dest = emit_reg(e), addr = emit_reg(e);
+    gen_screen_dest(g, e, s, dest, addr, t);
     emit_rrri(e, OP_rstx32, alpha, dest, addr, (int32_t)g->a_scra);
     emit_rrri(e, OP_rstx32, color, dest, addr, (int32_t)g->a_scrc);
     emit_none(e, OP_endif);
-    for (int a = 0; a < 3; a++)
-        emit_free(e, b[a]), emit_free(e, lo[a]);
-    emit_free(e, dest), emit_free(e, addr), emit_free(e, t), emit_free(e, in);
+    emit_free(e, dest), emit_free(e, addr), emit_free(e, in), emit_free(e, t);
 }
 
 /* One virtual processor at q[3] (registers consumed as the screen voxel). */
@@ -503,8 +574,52 @@ void gen_processor(gen_ctx *g, emit_t *e, const gen_regs *R, int q[3])
     gen_resample(g, e, R, p, alpha, color);
     for (int a = 0; a < 3; a++)
         emit_free(e, p[a]);
-    gen_send(g, e, q, alpha, color);
+    gen_out(g, e, q, alpha, color);
     emit_free(e, alpha), emit_free(e, color);
+}
+
+void gen_regs_load(gen_ctx *g, emit_t *e, gen_regs *R, int zero)
+{
+    for (int a = 0; a < 3; a++) {
+        R->o[a] = emit_reg(e);
+        R->og[a] = emit_reg(e);
+        emit_rsi(e, OP_ld32, R->o[a], zero, (int32_t)g->a_const + C_OX + 4 * a);
+        emit_rsi(e, OP_ld32, R->og[a], zero, (int32_t)g->a_const + C_GX + 4 * a);
+    }
+}
+
+void gen_regs_free(emit_t *e, gen_regs *R)
+{
+    for (int a = 0; a < 3; a++)
+        emit_free(e, R->o[a]), emit_free(e, R->og[a]);
+}
+
+/* Margin processors: PEs next to the cube's faces compute the screen voxels M's image of the
+ * cube does not reach. */
+void gen_margin(gen_ctx *g, emit_t *e, const gen_regs *R, int zero)
+{
+    if (g->mmax == 0)
+        return;
+    int q[3], cnt = emit_reg(e), act = emit_reg(e), ms = emit_sreg(e);
+    emit_stage(e, "2.0 VWS: margin processors outside the cube");
+    emit_rsi(e, OP_ld32, cnt, zero, (int32_t)g->a_const + C_NM);
+    gen_loop lm;
+    gen_loop_begin(e, &lm, "margin", (int32_t)g->mmax);
+    emit_rs(e, OP_lis, act, lm.s);
+    emit_rrr(e, OP_lt, act, act, cnt);
+    emit_r(e, OP_if, act);
+    emit_ssi(e, OP_smuli, ms, lm.s, 12);
+    for (int a = 0; a < 3; a++) {
+        q[a] = emit_reg(e);
+        emit_rsi(e, OP_ld32, q[a], ms, (int32_t)g->a_margin + 4 * a);
+    }
+    gen_processor(g, e, R, q);
+    for (int a = 0; a < 3; a++)
+        emit_free(e, q[a]);
+    emit_none(e, OP_endif);
+    gen_loop_end(e, &lm);
+    emit_free(e, cnt), emit_free(e, act);
+    emit_sfree(e, ms);
 }
 
 void gen_warp(gen_ctx *g, emit_t *e)
@@ -515,58 +630,42 @@ void gen_warp(gen_ctx *g, emit_t *e)
     emit_stage(e, "2.0 VWS: load the block origin");
     emit_n(e, OP_region, "warp");
     emit_si(e, OP_sli, zero, 0);
-    for (int a = 0; a < 3; a++) {
-        R.o[a] = emit_reg(e);
-        R.og[a] = emit_reg(e);
-        emit_rsi(e, OP_ld32, R.o[a], zero, (int32_t)g->a_const + C_OX + 4 * a);
-        emit_rsi(e, OP_ld32, R.og[a], zero, (int32_t)g->a_const + C_GX + 4 * a);
+    gen_regs_load(g, e, &R, zero);
+    gen_out_begin(g, e);
+    /* every voxel of the block: ACU loops, outermost first; the innermost axis is x, or with
+     * precompositing the object axis that runs closest to the screen rays */
+    int ax[3] = {2, 1, 0};
+    if (g->fast != 0) {
+        ax[2] = g->fast;
+        ax[1] = g->fast == 1 ? 0 : 1;
+        ax[0] = 3 - ax[1] - ax[2];
     }
-    /* every voxel of the block: ACU loops over z, y, x */
-    gen_loop lz, ly, lx;
-    int q[3];
-    gen_loop_begin(e, &lz, "vz", (int32_t)l->bs[2]);
-    gen_loop_begin(e, &ly, "vy", (int32_t)l->bs[1]);
-    gen_loop_begin(e, &lx, "vx", (int32_t)l->bs[0]);
+    static const char *const names[3] = {"vx", "vy", "vz"};
+    gen_loop lp[3];
+    int q[3], ls[3];
+    for (int i = 0; i < 3; i++) {
+        gen_loop_begin(e, &lp[i], names[ax[i]], (int32_t)l->bs[ax[i]]);
+        ls[ax[i]] = lp[i].s;
+    }
     emit_stage(e, "2.0 VWS: virtual processor = block origin + (x, y, z)");
-    int ls[3] = {lx.s, ly.s, lz.s};
     for (int a = 0; a < 3; a++) {
         q[a] = emit_reg(e);
         emit_rs(e, OP_lis, q[a], ls[a]);
+        if (a == g->fast && g->fast_rev) {
+            emit_rr(e, OP_neg, q[a], q[a]);
+            emit_rri(e, OP_addi, q[a], q[a], (int32_t)l->bs[a] - 1);
+        }
         emit_rrr(e, OP_add, q[a], q[a], R.o[a]);
     }
     gen_processor(g, e, &R, q);
     for (int a = 0; a < 3; a++)
         emit_free(e, q[a]);
-    gen_loop_end(e, &lx);
-    gen_loop_end(e, &ly);
-    gen_loop_end(e, &lz);
-    /* margin processors: PEs next to the cube's faces compute the screen voxels M's image
-     * of the cube does not reach */
-    if (g->mmax > 0) {
-        int cnt = emit_reg(e), act = emit_reg(e), ms = emit_sreg(e);
-        emit_stage(e, "2.0 VWS: margin processors outside the cube");
-        emit_rsi(e, OP_ld32, cnt, zero, (int32_t)g->a_const + C_NM);
-        gen_loop lm;
-        gen_loop_begin(e, &lm, "margin", (int32_t)g->mmax);
-        emit_rs(e, OP_lis, act, lm.s);
-        emit_rrr(e, OP_lt, act, act, cnt);
-        emit_r(e, OP_if, act);
-        emit_ssi(e, OP_smuli, ms, lm.s, 12);
-        for (int a = 0; a < 3; a++) {
-            q[a] = emit_reg(e);
-            emit_rsi(e, OP_ld32, q[a], ms, (int32_t)g->a_margin + 4 * a);
-        }
-        gen_processor(g, e, &R, q);
-        for (int a = 0; a < 3; a++)
-            emit_free(e, q[a]);
-        emit_none(e, OP_endif);
-        gen_loop_end(e, &lm);
-        emit_free(e, cnt), emit_free(e, act);
-        emit_sfree(e, ms);
-    }
+    for (int i = 2; i >= 0; i--)
+        gen_loop_end(e, &lp[i]);
+    gen_margin(g, e, &R, zero);
+    gen_out_end(g, e);
     emit_n(e, OP_endregion, "warp");
-    for (int a = 0; a < 3; a++)
-        emit_free(e, R.o[a]), emit_free(e, R.og[a]);
+    gen_regs_free(e, &R);
     emit_sfree(e, zero);
 }
 
@@ -591,6 +690,14 @@ void gen_composite(gen_ctx *g, emit_t *e)
         emit_rsi(e, OP_ld32, a, sz, (int32_t)g->a_scra);
         emit_rsi(e, OP_ld32, c, sz, (int32_t)g->a_scrc);
         emit_rrr(e, OP_fsub, t, one, A);
+        if (g->o->precomposite) {
+            /* premultiplied pieces (gen_precomp.c): C += (1 − A)·C_p, A += (1 − A)·A_p */
+            emit_rrr(e, OP_fmul, a, t, a);
+            emit_rrr(e, OP_fadd, A, A, a);
+            emit_rrr(e, OP_fmul, c, t, c);
+            emit_rrr(e, OP_fadd, C, C, c);
+            continue;
+        }
         emit_rrr(e, OP_fmul, t, t, a);
         emit_rrr(e, OP_fadd, A, A, t);
         emit_rrr(e, OP_fmul, t, t, c);
@@ -649,6 +756,7 @@ void gen_composite(gen_ctx *g, emit_t *e)
 
 static void free_ctx(gen_ctx *g)
 {
+    gen_oct_free(g);
     free(g->mcount);
     free(g->mfirst);
     free(g->mq);
@@ -666,16 +774,17 @@ int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t 
     g.tri = warp_trilinear(o->alg);
     smp_view_init(&g.sv, vw->r, vw->c);
     smp_tf_init(&g.tf, tf->t0, tf->t1, tf->amax);
-    if (warp_octree(o->alg)) {
-        free_ctx(&g);
-        return mp2_error("trace generation for %s is not implemented (wz and wt are)",
-                         warp_alg_name(o->alg));
-    }
+    g.oct = warp_octree(o->alg);
+    g.rflag = g.rhome = -1;
     if (tf->shade) {
         free_ctx(&g);
         return mp2_error("trace generation supports unshaded classification only");
     }
     measure(&g);
+    if (o->precomposite)
+        gen_precomp_axis(&g);
+    if (g.oct)
+        gen_oct_measure(&g);
 
     mp2_program p;
     size_t plen = strlen(prefix) + 16;
@@ -686,9 +795,14 @@ int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t 
     emit_t e;
     emit_init(&e, &p, o->pmem_bytes);
     int rc = layout_pmem(&g, &e);
+    if (rc == 0 && g.oct)
+        rc = gen_oct_layout(&g, &e);
     if (rc == 0) {
         gen_pps(&g, &e);
-        gen_warp(&g, &e);
+        if (g.oct)
+            gen_oct_warp(&g, &e);
+        else
+            gen_warp(&g, &e);
         gen_composite(&g, &e);
         emit_stage(&e, "end of frame");
         emit_none(&e, OP_halt);
@@ -697,8 +811,11 @@ int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t 
     if (rc == 0) {
         mp2_pmem_image img = {l->pes, e.pmem_top, NULL, NULL, NULL};
         img.data = mp2_calloc((size_t)l->pes * e.pmem_top, 1);
-        for (uint32_t pe = 0; pe < l->pes; pe++)
+        for (uint32_t pe = 0; pe < l->pes; pe++) {
             fill_pe(&g, pe, img.data + (size_t)pe * e.pmem_top);
+            if (g.oct)
+                gen_oct_fill(&g, pe, img.data + (size_t)pe * e.pmem_top);
+        }
         const char *base = strrchr(ppath, '/');
         p.machine_pes = l->pes;
         p.machine_pmem = e.pmem_top;

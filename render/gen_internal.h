@@ -4,8 +4,10 @@
 #ifndef MP2_GEN_INTERNAL_H
 #define MP2_GEN_INTERNAL_H
 
+#include "mp2/balance.h"
 #include "mp2/emit.h"
 #include "mp2/gen.h"
+#include "mp2/octree.h"
 #include "mp2/sample.h"
 
 typedef struct gen_ctx {
@@ -30,7 +32,35 @@ typedef struct gen_ctx {
     /* PMEM addresses */
     uint32_t a_const, a_luta, a_lutc, a_shear[VIEW_MAX_OPS], a_vox, a_margin, a_scra, a_scrc,
         a_colc, a_cola, a_fb;
+    /* octree variants (render/gen_octree.c) */
+    int oct;                /* 1 for wzo / wto */
+    oct_set os;             /* the per-PE octrees */
+    bal_plan plan;          /* owners and per-owner order (none or static) */
+    uint32_t ncap;          /* node records each PE's list holds */
+    uint32_t a_ocon, a_nodes, a_dyn;
+    /* resampling from another PE's stored block: registers, or -1 when every read is local */
+    int rflag;              /* 1 where the voxels lie in the home PE's block, not this PE's */
+    int rhome;              /* the home PE */
+    /* precompositing (render/gen_precomp.c): run state registers, -1 when off */
+    struct gen_run {
+        int valid, dest, addr, s[3], C, A;
+    } runr, *run;
+    int fast;               /* object axis stepped innermost (precompositing: along the ray) */
+    int fast_rev;           /* 1: step that axis downward (its screen image runs toward -z) */
 } gen_ctx;
+
+/* Octree constants block (OCON), octree variants only. */
+enum { OC_NN = 0, OCON_BYTES = 4 };
+
+/* A node record in PMEM: the paper's 11 bytes per node.  The 7 bytes of "code" are the
+ * Morton code, the value and the home PE; the 4 bytes of "spatial location and level" are
+ * the local corner (x, y, z) inside the home block and the level. */
+enum { NR_HOME = 0,   /* u16: PE whose stored block holds the node's voxels */
+       NR_LEVEL = 2,  /* u8: edge 2^level voxels */
+       NR_X = 3, NR_Y = 4, NR_Z = 5, /* u8: lowest corner, local to the home block */
+       NR_VALUE = 6,  /* u8: the voxel value every voxel of the node holds */
+       NR_CODE = 7,   /* u32: Morton code of the corner in the home block */
+       NR_BYTES = 11 };
 
 /* Offsets in the per-PE constants block (CONST). */
 enum { C_OX = 0, C_OY = 4, C_OZ = 8, C_GX = 12, C_GY = 16, C_GZ = 20, C_NM = 24, C_BZ = 28,
@@ -72,12 +102,38 @@ void gen_lerp(emit_t *e, int d, int a, int b, int t, int tmp);
 /* 2.3 resample opacity and intensity at p from the PE's stored block. */
 void gen_resample(gen_ctx *g, emit_t *e, const gen_regs *R, const int p[3], int alpha,
                   int color);
+/* 2.4 in = (s lies in the screen cube); dest, addr = its screen PE and byte offset there. */
+void gen_screen_in(gen_ctx *g, emit_t *e, const int s[3], int in, int t);
+void gen_screen_dest(gen_ctx *g, emit_t *e, const int s[3], int dest, int addr, int t);
 /* 2.4 if s lies in the screen cube, router-store (alpha, color) into its PE's SCREEN. */
 void gen_send(gen_ctx *g, emit_t *e, const int s[3], int alpha, int color);
 /* 2.1-2.4 for one virtual processor at q[3] (q is consumed as the screen voxel). */
 void gen_processor(gen_ctx *g, emit_t *e, const gen_regs *R, int q[3]);
 /* The baseline warp stage: every voxel of the block, then the margin processors. */
 void gen_warp(gen_ctx *g, emit_t *e);
+/* 2.0 load the block origin registers (R, allocated here; free with gen_regs_free). */
+void gen_regs_load(gen_ctx *g, emit_t *e, gen_regs *R, int zero);
+void gen_regs_free(emit_t *e, gen_regs *R);
+/* 2.0 the margin processors of the PE (every variant runs them). */
+void gen_margin(gen_ctx *g, emit_t *e, const gen_regs *R, int zero);
+/* Plural block origin of PE number pe (registers o[3] allocated by the caller). */
+void gen_block_origin(gen_ctx *g, emit_t *e, int pe, int o[3]);
+
+/* Octree variants (gen_octree.c). */
+void gen_oct_measure(gen_ctx *g);
+int gen_oct_layout(gen_ctx *g, emit_t *e);
+void gen_oct_fill(const gen_ctx *g, uint32_t pe, uint8_t *m);
+void gen_oct_warp(gen_ctx *g, emit_t *e);
+void gen_oct_free(gen_ctx *g);
+void gen_put_record(uint8_t *at, const oct_node *nd);
+
+/* Precompositing (gen_precomp.c): the sample stream of one PE.  gen_out replaces gen_send;
+ * gen_out_begin / gen_out_end bracket the warp stage. */
+void gen_out_begin(gen_ctx *g, emit_t *e);
+void gen_out(gen_ctx *g, emit_t *e, const int s[3], int alpha, int color);
+void gen_out_end(gen_ctx *g, emit_t *e);
+/* Choose g->fast: the object axis whose screen image runs most nearly along the rays. */
+void gen_precomp_axis(gen_ctx *g);
 /* 3.0 the compositing stage and the frame buffer. */
 void gen_composite(gen_ctx *g, emit_t *e);
 

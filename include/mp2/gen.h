@@ -32,9 +32,12 @@ typedef struct gen_report {
     uint32_t margin_max;   /* most margin processors on one PE */
     uint64_t margin_total; /* margin processors over all PEs */
     uint64_t insns;        /* static instructions */
+    uint32_t nodes_max;    /* octree variants: most node records one PE starts the frame with */
 } gen_report;
 
-/* Write PREFIX.trace and PREFIX.pmem.  Returns 0, or -1 after one error line (for instance,
+/* Write PREFIX.trace and PREFIX.pmem (and, for octree variants with static balancing, the
+ * balancing preprocess as PREFIX.balance.trace and PREFIX.balance.pmem: the frame trace
+ * starts from the distribution that preprocess leaves).  Returns 0, or -1 after one error line (for instance,
  * the variant needs more PE memory than the machine has). */
 int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t *l,
               const gen_opts *o, const char *prefix, gen_report *rep);

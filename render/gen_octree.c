@@ -1,0 +1,384 @@
+/* gen_octree.c — the warp stage of the octree variants (wzo, wto): the paper's Fig. 6 as
+ * MP-2 instructions.
+ *
+ * Each PE's node list lies in its PMEM (NODES), one 11-byte record per node (gen_internal.h:
+ * home PE, level, local corner x y z, value, Morton code), in the order the PE processes them
+ * (sorted by level, as the paper sorts them; after static balancing, the balanced lists).
+ *
+ *   while (any PE has a node left)            global OR of (index < count) feeding bnz
+ *     [PEs with no node left sit masked]
+ *     pi = node corner + (2^level - 1)/2        pointRepresentedByNode
+ *     pi' = M pi;  p = T^-1 pi'                 gen_assign, gen_recon
+ *     value = interpolate(p)                    gen_resample (the f32 sequence of sample.h)
+ *     for every voxel pi_i of the node          a data-dependent loop over 8^level voxels,
+ *       pi_i' = M pi_i;  send(value, pi_i')     again driven by a global OR
+ *
+ * Voxels for the interpolation come from the PE's stored block when the node's home is the
+ * PE itself; a node processed elsewhere (static or dynamic balancing) reads them from its
+ * home PE's stored block through the router (rldx8), under a plural if/else so both paths are
+ * issued.  Empty space sends nothing; margin processors run as in the baseline.
+ *
+ * Dynamic balancing (--lb dynamic) replaces the node loop by rounds: in each round PEs with no
+ * node left read their 8 X-net neighbours' remaining counts, ask the most loaded for N nodes
+ * (fewer — half of what it has — when it has no more than N), donors grant requests in
+ * direction order from the end of their remaining lists and publish the grants in PMEM, the
+ * takers fetch grant and records through the router; then every PE with a node left
+ * processes one. */
+#include <stdlib.h>
+#include <string.h>
+
+#include "mp2/emit.h"
+#include "mp2/util.h"
+#include "gen_internal.h"
+
+void gen_put_record(uint8_t *at, const oct_node *nd)
+{
+    uint32_t x, y, z;
+    oct_unmorton(nd->code, &x, &y, &z);
+    at[NR_HOME] = (uint8_t)nd->home;
+    at[NR_HOME + 1] = (uint8_t)(nd->home >> 8);
+    at[NR_LEVEL] = nd->level;
+    at[NR_X] = (uint8_t)x;
+    at[NR_Y] = (uint8_t)y;
+    at[NR_Z] = (uint8_t)z;
+    at[NR_VALUE] = nd->value;
+    for (int i = 0; i < 4; i++)
+        at[NR_CODE + i] = (uint8_t)(nd->code >> (8 * i));
+}
+
+void gen_oct_measure(gen_ctx *g)
+{
+    const lay_t *l = g->l;
+    oct_build(g->vol, l, g->o->threshold, &g->os);
+    if (g->o->lb == 1)
+        bal_static(&g->os, l, &g->plan);
+    else
+        bal_none(&g->os, l, &g->plan);
+    /* The list must hold the whole block while the octree is built on the PE (every voxel is
+     * a node before condensation: the paper's memory limit), and every list it holds later. */
+    uint32_t cap = l->bs[0] * l->bs[1] * l->bs[2];
+    if (g->plan.sa.max > cap)
+        cap = g->plan.sa.max;
+    if (g->plan.sb.max > cap)
+        cap = g->plan.sb.max;
+    if (g->o->lb == 2 && g->o->dyn_take > cap)
+        cap = g->o->dyn_take;
+    g->ncap = cap;
+}
+
+void gen_oct_free(gen_ctx *g)
+{
+    if (g->os.first)
+        oct_free(&g->os);
+    if (g->plan.first)
+        bal_free(&g->plan);
+}
+
+int gen_oct_layout(gen_ctx *g, emit_t *e)
+{
+    int64_t a;
+    if ((a = emit_alloc(e, "octree constants", OCON_BYTES, 4)) < 0)
+        return -1;
+    g->a_ocon = (uint32_t)a;
+    if (g->o->lb == 2) {
+        if ((a = emit_alloc(e, "dynamic balancing grants (8 neighbours)", 64, 4)) < 0)
+            return -1;
+        g->a_dyn = (uint32_t)a;
+    }
+    /* 11 bytes per node; 1 byte more so a 32-bit router load of a record's last 3 bytes stays
+     * inside the area */
+    if ((a = emit_alloc(e, "octree node list (11 bytes per node, build capacity)",
+                        g->ncap * NR_BYTES + 1, 4)) < 0)
+        return -1;
+    g->a_nodes = (uint32_t)a;
+    return 0;
+}
+
+void gen_oct_fill(const gen_ctx *g, uint32_t pe, uint8_t *m)
+{
+    uint32_t k0 = g->plan.first[pe], k1 = g->plan.first[pe + 1], cnt = k1 - k0;
+    m[g->a_ocon + OC_NN] = (uint8_t)cnt;
+    m[g->a_ocon + OC_NN + 1] = (uint8_t)(cnt >> 8);
+    m[g->a_ocon + OC_NN + 2] = (uint8_t)(cnt >> 16);
+    m[g->a_ocon + OC_NN + 3] = (uint8_t)(cnt >> 24);
+    for (uint32_t k = k0; k < k1; k++)
+        gen_put_record(m + g->a_nodes + (k - k0) * NR_BYTES, &g->os.node[g->plan.list[k]]);
+}
+
+/* One node of the list: the record at NODES + rec (Fig. 6, the body of the while loop). */
+static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec)
+{
+    emit_stage(e, "2.0 octree: read the node record (Fig. 6: currentNode)");
+    int lvl = emit_reg(e), org[3], one = emit_reg(e), edge = emit_reg(e), h = emit_reg(e);
+    emit_rri(e, OP_ldx8, lvl, rec, (int32_t)(g->a_nodes + NR_LEVEL));
+    for (int a = 0; a < 3; a++) {
+        org[a] = emit_reg(e);
+        emit_rri(e, OP_ldx8, org[a], rec, (int32_t)(g->a_nodes + NR_X) + a);
+    }
+    gen_regs H;
+    int remote = g->o->lb != 0, me;
+    if (remote) {
+        emit_stage(e, "2.0 octree: the node's home PE and its block origin (balanced nodes)");
+        g->rhome = emit_reg(e);
+        g->rflag = emit_reg(e);
+        me = emit_reg(e);
+        emit_rri(e, OP_ldx16, g->rhome, rec, (int32_t)(g->a_nodes + NR_HOME));
+        emit_r(e, OP_iproc, me);
+        emit_rrr(e, OP_ne, g->rflag, g->rhome, me);
+        emit_free(e, me);
+        for (int a = 0; a < 3; a++) {
+            H.o[a] = emit_reg(e);
+            H.og[a] = emit_reg(e);
+        }
+        gen_block_origin(g, e, g->rhome, H.o);
+        for (int a = 0; a < 3; a++)
+            emit_rri(e, OP_addi, H.og[a], H.o[a], -g->G);
+    } else {
+        H = *R;
+    }
+    emit_stage(e, "2.0 octree: pi = pointRepresentedByNode(currentNode) (Fig. 6)");
+    for (int a = 0; a < 3; a++)
+        emit_rrr(e, OP_add, org[a], org[a], H.o[a]);
+    emit_ri(e, OP_li, one, 1);
+    emit_rrr(e, OP_shl, edge, one, lvl);
+    emit_rri(e, OP_addi, h, edge, -1);
+    emit_rri(e, OP_shri, h, h, 1);
+    int pi[3], p[3], alpha = emit_reg(e), color = emit_reg(e);
+    for (int a = 0; a < 3; a++) {
+        pi[a] = emit_reg(e);
+        emit_rrr(e, OP_add, pi[a], org[a], h);
+    }
+    /* registers are scarce in the trilinear resampling: give back what can be recomputed */
+    emit_free(e, one), emit_free(e, edge), emit_free(e, h);
+    if (remote)
+        for (int a = 0; a < 3; a++)
+            emit_free(e, H.o[a]);
+    gen_assign(g, e, pi);
+    for (int a = 0; a < 3; a++)
+        p[a] = emit_reg(e);
+    gen_recon(g, e, pi, p);
+    gen_resample(g, e, &H, p, alpha, color);
+    for (int a = 0; a < 3; a++)
+        emit_free(e, p[a]), emit_free(e, pi[a]);
+    if (remote) {
+        for (int a = 0; a < 3; a++)
+            emit_free(e, H.og[a]);
+        emit_free(e, g->rhome), emit_free(e, g->rflag);
+        g->rhome = g->rflag = -1;
+    }
+
+    /* for all 3D voxels pi_i of the node: j < 8^level, j = (slow, mid, fast) digits */
+    emit_stage(e, "2.0 octree: for all voxels pi_i of the node, 8^level of them (Fig. 6)");
+    int nv = emit_reg(e), mask = emit_reg(e), l2 = emit_reg(e), j = emit_reg(e), act = emit_reg(e);
+    int s = emit_sreg(e);
+    one = emit_reg(e);
+    edge = emit_reg(e);
+    emit_ri(e, OP_li, one, 1);
+    emit_rrr(e, OP_shl, edge, one, lvl);
+    emit_rri(e, OP_muli, l2, lvl, 3);
+    emit_rrr(e, OP_shl, nv, one, l2);
+    emit_rri(e, OP_addi, mask, edge, -1);
+    emit_rri(e, OP_shli, l2, lvl, 1);
+    emit_ri(e, OP_li, j, 0);
+    const char *top = emit_label(e, "vox"), *done = emit_label(e, "voxdone");
+    emit_place(e, top);
+    emit_rrr(e, OP_lt, act, j, nv);
+    emit_sr(e, OP_gor, s, act);
+    emit_sl(e, OP_bz, s, done);
+    emit_r(e, OP_if, act);
+    int fast = g->fast, mid = fast == 1 ? 0 : 1, slow = 3 - fast - mid, q[3];
+    for (int a = 0; a < 3; a++)
+        q[a] = emit_reg(e);
+    emit_rrr(e, OP_and, q[fast], j, mask);
+    emit_rrr(e, OP_shr, q[mid], j, lvl);
+    emit_rrr(e, OP_and, q[mid], q[mid], mask);
+    emit_rrr(e, OP_shr, q[slow], j, l2);
+    if (g->fast_rev)
+        emit_rrr(e, OP_sub, q[fast], mask, q[fast]);
+    for (int a = 0; a < 3; a++)
+        emit_rrr(e, OP_add, q[a], q[a], org[a]);
+    gen_assign(g, e, q);
+    gen_out(g, e, q, alpha, color);
+    emit_stage(e, "2.0 octree: next voxel of the node");
+    emit_rri(e, OP_addi, j, j, 1);
+    emit_none(e, OP_endif);
+    emit_l(e, OP_jmp, top);
+    emit_place(e, done);
+    for (int a = 0; a < 3; a++)
+        emit_free(e, q[a]), emit_free(e, org[a]);
+    emit_free(e, nv), emit_free(e, mask), emit_free(e, l2), emit_free(e, j), emit_free(e, act);
+    emit_free(e, lvl), emit_free(e, one), emit_free(e, edge);
+    emit_free(e, alpha), emit_free(e, color);
+    emit_sfree(e, s);
+}
+
+/* The paper's loop: while (currentNode < endOfLocalList) over the PE's own (or statically
+ * balanced) list. */
+static void node_loop(gen_ctx *g, emit_t *e, const gen_regs *R, int zero)
+{
+    emit_stage(e, "2.0 octree: currentNode = head(octreeList) (Fig. 6)");
+    int cnt = emit_reg(e), idx = emit_reg(e), rec = emit_reg(e), act = emit_reg(e);
+    int s = emit_sreg(e);
+    emit_rsi(e, OP_ld32, cnt, zero, (int32_t)(g->a_ocon + OC_NN));
+    emit_ri(e, OP_li, idx, 0);
+    emit_ri(e, OP_li, rec, 0);
+    const char *top = emit_label(e, "node"), *done = emit_label(e, "nodedone");
+    emit_place(e, top);
+    emit_stage(e, "2.0 octree: while (currentNode < endOfLocalList), global OR (Fig. 6)");
+    emit_rrr(e, OP_lt, act, idx, cnt);
+    emit_sr(e, OP_gor, s, act);
+    emit_sl(e, OP_bz, s, done);
+    emit_r(e, OP_if, act);
+    gen_node(g, e, R, rec);
+    emit_stage(e, "2.0 octree: currentNode = next(currentNode)");
+    emit_rri(e, OP_addi, idx, idx, 1);
+    emit_rri(e, OP_addi, rec, rec, NR_BYTES);
+    emit_none(e, OP_endif);
+    emit_l(e, OP_jmp, top);
+    emit_place(e, done);
+    emit_free(e, cnt), emit_free(e, idx), emit_free(e, rec), emit_free(e, act);
+    emit_sfree(e, s);
+}
+
+/* Dynamic balancing inside the render loop (see the file comment). */
+static void dynamic_loop(gen_ctx *g, emit_t *e, const gen_regs *R, int zero)
+{
+    int32_t take = (int32_t)(g->o->dyn_take ? g->o->dyn_take : 1);
+    emit_stage(e, "2.0 octree, dynamic: the PE's remaining list is [head, end)");
+    int head = emit_reg(e), end = emit_reg(e);
+    int s = emit_sreg(e);
+    emit_ri(e, OP_li, head, 0);
+    emit_rsi(e, OP_ld32, end, zero, (int32_t)(g->a_ocon + OC_NN));
+    const char *top = emit_label(e, "round"), *done = emit_label(e, "rounddone"),
+               *bal_end = emit_label(e, "balend");
+    emit_place(e, top);
+    emit_stage(e, "2.0 octree, dynamic: while any PE has a node left (global OR)");
+    int me = emit_reg(e), rem = emit_reg(e), flag = emit_reg(e), bdir = emit_reg(e),
+        tk = emit_reg(e), tkv = emit_reg(e), m1 = emit_reg(e), z0 = emit_reg(e),
+        t1 = emit_reg(e), t2 = emit_reg(e), t3 = emit_reg(e);
+    emit_rrr(e, OP_sub, rem, end, head);
+    emit_rri(e, OP_gti, flag, rem, 0);
+    emit_sr(e, OP_gor, s, flag);
+    emit_sl(e, OP_bz, s, done);
+    emit_n(e, OP_region, "balance");
+    emit_stage(e, "2.0 dynamic balancing: PEs with no node left look for work");
+    emit_ri(e, OP_li, bdir, -1);
+    emit_ri(e, OP_li, tk, 0);
+    emit_rri(e, OP_eqi, flag, rem, 0);
+    emit_sr(e, OP_gor, s, flag);
+    emit_sl(e, OP_bz, s, bal_end);
+    emit_r(e, OP_iproc, me);
+    emit_ri(e, OP_li, tkv, take);
+    emit_ri(e, OP_li, m1, -1);
+    emit_ri(e, OP_li, z0, 0);
+    int best = emit_reg(e), bpe = emit_reg(e), bslot = emit_reg(e), nr = emit_reg(e),
+        npe = emit_reg(e), better = emit_reg(e), kk = emit_reg(e);
+    emit_r(e, OP_if, flag);
+    emit_stage(e, "2.0 dynamic balancing: read the 8 X-net neighbours' remaining counts");
+    emit_ri(e, OP_li, best, 0);
+    emit_ri(e, OP_li, bpe, 0);
+    emit_ri(e, OP_li, bslot, 0);
+    for (int k = 0; k < 8; k++) {
+        emit_rrdi(e, OP_xget, nr, rem, (mp2_dir)k, 1);
+        emit_rrdi(e, OP_xget, npe, me, (mp2_dir)k, 1);
+        emit_rrr(e, OP_gt, better, nr, best);
+        emit_rrrr(e, OP_sel, best, better, nr, best);
+        emit_rrrr(e, OP_sel, bpe, better, npe, bpe);
+        emit_ri(e, OP_li, kk, 8 * ((k + 4) & 7));
+        emit_rrrr(e, OP_sel, bslot, better, kk, bslot);
+        emit_ri(e, OP_li, kk, k);
+        emit_rrrr(e, OP_sel, bdir, better, kk, bdir);
+    }
+    emit_stage(e, "2.0 dynamic balancing: ask the most loaded for N nodes (fewer if it has <= N)");
+    emit_rri(e, OP_gti, t1, best, take);
+    emit_rri(e, OP_shri, t2, best, 1);
+    emit_rrrr(e, OP_sel, tk, t1, tkv, t2);
+    emit_rri(e, OP_eqi, t1, tk, 0);
+    emit_rrrr(e, OP_sel, bdir, t1, m1, bdir);
+    emit_none(e, OP_endif);
+    emit_rri(e, OP_gti, flag, tk, 0);
+    emit_sr(e, OP_gor, s, flag);
+    emit_sl(e, OP_bz, s, bal_end);
+    emit_stage(e, "2.0 dynamic balancing: donors grant requests in direction order");
+    for (int k = 0; k < 8; k++) {
+        emit_rrdi(e, OP_xget, nr, bdir, (mp2_dir)k, 1);
+        emit_rrdi(e, OP_xget, npe, tk, (mp2_dir)k, 1);
+        emit_rri(e, OP_eqi, better, nr, (k + 4) & 7);
+        emit_rrr(e, OP_sub, rem, end, head);
+        emit_rri(e, OP_gti, t1, rem, take);
+        emit_rri(e, OP_shri, t2, rem, 1);
+        emit_rrrr(e, OP_sel, t3, t1, tkv, t2);
+        emit_rrr(e, OP_min, t3, t3, npe);
+        emit_rrrr(e, OP_sel, t3, better, t3, z0);
+        emit_rrr(e, OP_sub, end, end, t3);
+        emit_rsi(e, OP_st32, t3, zero, (int32_t)g->a_dyn + 8 * k);
+        emit_rsi(e, OP_st32, end, zero, (int32_t)g->a_dyn + 8 * k + 4);
+    }
+    emit_stage(e, "2.0 dynamic balancing: takers read their grant and the node records (router)");
+    int src = nr, dst = npe, j = best, w = kk;
+    emit_r(e, OP_if, flag);
+    emit_rrri(e, OP_rldx32, t3, bpe, bslot, (int32_t)g->a_dyn);
+    emit_rrri(e, OP_rldx32, src, bpe, bslot, (int32_t)g->a_dyn + 4);
+    emit_rri(e, OP_muli, src, src, NR_BYTES);
+    emit_ri(e, OP_li, dst, 0);
+    emit_ri(e, OP_li, j, 0);
+    const char *mtop = emit_label(e, "take"), *mdone = emit_label(e, "takedone");
+    emit_place(e, mtop);
+    emit_rrr(e, OP_lt, better, j, t3);
+    emit_sr(e, OP_gor, s, better);
+    emit_sl(e, OP_bz, s, mdone);
+    emit_r(e, OP_if, better);
+    for (int b = 0; b < 12; b += 4) {
+        emit_rrri(e, OP_rldx32, w, bpe, src, (int32_t)g->a_nodes + b);
+        emit_rri(e, OP_stx32, w, dst, (int32_t)g->a_nodes + b);
+    }
+    emit_rri(e, OP_addi, src, src, NR_BYTES);
+    emit_rri(e, OP_addi, dst, dst, NR_BYTES);
+    emit_rri(e, OP_addi, j, j, 1);
+    emit_none(e, OP_endif);
+    emit_l(e, OP_jmp, mtop);
+    emit_place(e, mdone);
+    emit_ri(e, OP_li, head, 0);
+    emit_rr(e, OP_mov, end, t3);
+    emit_none(e, OP_endif);
+    emit_free(e, best), emit_free(e, bpe), emit_free(e, bslot), emit_free(e, nr);
+    emit_free(e, npe), emit_free(e, better), emit_free(e, kk);
+    emit_place(e, bal_end);
+    emit_n(e, OP_endregion, "balance");
+    emit_stage(e, "2.0 octree, dynamic: every PE with a node left processes one (Fig. 6)");
+    emit_free(e, me), emit_free(e, rem), emit_free(e, bdir), emit_free(e, tk);
+    emit_free(e, tkv), emit_free(e, m1), emit_free(e, z0), emit_free(e, t1), emit_free(e, t2);
+    emit_free(e, t3);
+    int rec = emit_reg(e);
+    emit_rrr(e, OP_lt, flag, head, end);
+    emit_r(e, OP_if, flag);
+    emit_rri(e, OP_muli, rec, head, NR_BYTES);
+    gen_node(g, e, R, rec);
+    emit_stage(e, "2.0 octree, dynamic: next node");
+    emit_rri(e, OP_addi, head, head, 1);
+    emit_none(e, OP_endif);
+    emit_l(e, OP_jmp, top);
+    emit_place(e, done);
+    emit_free(e, rec), emit_free(e, flag), emit_free(e, head), emit_free(e, end);
+    emit_sfree(e, s);
+}
+
+void gen_oct_warp(gen_ctx *g, emit_t *e)
+{
+    gen_regs R;
+    int zero = emit_sreg(e);
+    emit_stage(e, "2.0 VWS: load the block origin");
+    emit_n(e, OP_region, "warp");
+    emit_si(e, OP_sli, zero, 0);
+    gen_regs_load(g, e, &R, zero);
+    gen_out_begin(g, e);
+    if (g->o->lb == 2)
+        dynamic_loop(g, e, &R, zero);
+    else
+        node_loop(g, e, &R, zero);
+    gen_margin(g, e, &R, zero);
+    gen_out_end(g, e);
+    emit_n(e, OP_endregion, "warp");
+    gen_regs_free(e, &R);
+    emit_sfree(e, zero);
+}
