@@ -119,20 +119,25 @@ tail -n +2 <<<"$uni"
 ka=$kuni
 kb=$kuni
 kc=$kuni
-# Write the calibrated config: the spec file with the scaled costs, rounded to whole cycles.
-awk -v ka="$ka" -v kb="$kb" -v kc="$kc" -v rr="$rrt" -v ic="$int_classes" -v fc="$f32_classes" -v mc="$mem_classes" '
+# Write the calibrated configs: the spec files with the fitted costs.  The 4K one carries the
+# same per-class costs (they describe the machine, not its size): its times are predictions.
+write_cal() { # spec-file out-file name
+awk -v ka="$ka" -v kb="$kb" -v kc="$kc" -v rr="$rrt" -v nm="$3" -v ic="$int_classes" -v fc="$f32_classes" -v mc="$mem_classes" '
     BEGIN { n = split(ic, a, " "); for (i = 1; i <= n; i++) g["cost." a[i]] = ka
             n = split(fc, a, " "); for (i = 1; i <= n; i++) g["cost." a[i]] = kb
             n = split(mc, a, " "); for (i = 1; i <= n; i++) g["cost." a[i]] = kc }
-    NR == 1 { print "# mp2-16k-cal.cfg — the spec 16K MP-2 (mp2-16k.cfg) with op-class costs scaled to fit"
+    NR == 1 { print "# " nm ".cfg — the spec machine with the op-class costs fitted to"
               print "# the paper'"'"'s Table 5 16K row (baseline wz/wt, MR brain 64³/128³/256³) by"
               print "# tools/calibrate.sh: every PE op class x" ka ", router operations +" rr " cycles."
               print "# Generated; do not edit by hand.  Every other key is the spec value."; next }
-    /^name *=/ { print "name = mp2-16k-cal"; next }
+    /^name *=/ { print "name = " nm; next }
     /^cost\.(rsend|rfetch) *=/ { split($0, kv, / *= */); printf "%-26s # calibrated: fixed cycles per router operation\n", kv[1] " = " rr; next }
     { split($0, kv, / *= */); key = kv[1]
       if (key in g) { split(kv[2], vv, " "); v = int(vv[1] * g[key] + 0.5); if (v < 1) v = 1
                       printf "%-26s # calibrated: spec %s x %s\n", key " = " v, vv[1], g[key]; next }
-      print }' $spec >"$cal.tmp"
-mv "$cal.tmp" "$cal"
-echo "wrote $cal"
+      print }' "$1" >"$2.tmp"
+mv "$2.tmp" "$2"
+}
+write_cal $spec $cal mp2-16k-cal
+write_cal sim/configs/mp2-4k.cfg sim/configs/mp2-4k-cal.cfg mp2-4k-cal
+echo "wrote $cal and sim/configs/mp2-4k-cal.cfg"
