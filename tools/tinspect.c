@@ -1,6 +1,6 @@
 /* tinspect.c — the trace inspector: see what a trace contains and, with a profile, where its
- * cycles went.  Verbs: disasm, summary, isa, and the profile verbs (annotate, hot, diff)
- * that tools/tinspect_prof.c provides. */
+ * cycles went.  Verbs: disasm, summary, isa, and the profile verbs (annotate, hot in
+ * tools/tinspect_prof.c; diff in tools/tinspect_diff.c). */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -27,6 +27,23 @@ static void usage(FILE *fp)
             "                               conflicts) from an mp2sim --profile\n"
             "  hot FILE.trace FILE.prof [-n N]  the top N lines by cycles and by masked\n"
             "                               PE-cycles\n"
+            "  diff A.prof B.prof [-n N] [--by cycles|masked|comm] [--json]\n"
+            "       [--trace-a F] [--trace-b F] [--opcode-only]\n"
+            "                               where cycles, masked PE-cycles and communication\n"
+            "                               moved between two runs (usually of two traces):\n"
+            "                               totals, per region, per stage, then the top N\n"
+            "                               (default 20, 0 = all) aligned lines by |B-A|.\n"
+            "                               Alignment uses the traces the profiles name\n"
+            "                               (else --trace-a/-b): each line's region (open\n"
+            "                               region markers), stage (its comment's text\n"
+            "                               before ':', \"2.3 resample\"; without ':' its\n"
+            "                               leading section number, else all of it; no\n"
+            "                               comment: the previous line's) and\n"
+            "                               disassembly.  One longest common subsequence\n"
+            "                               pairs lines of the same region, stage and opcode,\n"
+            "                               preferring identical text, then comment, then\n"
+            "                               source line; the rest are only in A or in B.\n"
+            "                               Without a usable trace: opcode only, with a note\n"
             "  imgdiff A.png B.png [--tol N]  compare two grey images: exit 0 if no pixel\n"
             "                               differs by more than N (default 1), else 1\n"
             "  isa [--markdown]             the instruction set reference (from isa.def)\n"
@@ -440,6 +457,7 @@ static const verb verbs[] = {
     {"imgdiff", cmd_imgdiff},
     {"annotate", NULL},
     {"hot", NULL},
+    {"diff", NULL},
 };
 
 int main(int argc, char **argv)
@@ -464,7 +482,8 @@ int main(int argc, char **argv)
             /* the profile verbs take the verb as argv[0] */
             int rc = verbs[i].fn ? verbs[i].fn(argc - 2, argv + 2)
                      : strcmp(argv[1], "annotate") == 0 ? tinspect_annotate(argc - 1, argv + 1)
-                                                        : tinspect_hot(argc - 1, argv + 1);
+                     : strcmp(argv[1], "hot") == 0      ? tinspect_hot(argc - 1, argv + 1)
+                                                        : tinspect_diff(argc - 1, argv + 1);
             if (fflush(stdout) != 0 || ferror(stdout))
                 return mp2_error("write error on standard output"), MP2_EXIT_INTERNAL;
             return rc;

@@ -10,6 +10,20 @@
 #include "mp2/trace.h"
 #include "mp2/util.h"
 
+/* Check that a profile was taken of this trace: same instruction count, same opcode at
+ * every pc.  One message and -1 if not. */
+int prof_match_trace(const mp2_profile *pf, const char *ppath, const mp2_program *p)
+{
+    if (pf->n != p->n)
+        return mp2_error("%s: profile has %zu instructions, trace %s has %zu", ppath, pf->n,
+                         p->path, p->n);
+    for (size_t pc = 0; pc < p->n; pc++)
+        if (strcmp(pf->rows[pc].opcode, mp2_ops[p->code[pc].op].name) != 0)
+            return mp2_error("%s: pc %zu is %s in the profile but %s in %s", ppath, pc,
+                             pf->rows[pc].opcode, mp2_ops[p->code[pc].op].name, p->path);
+    return 0;
+}
+
 /* Load a trace and its profile and check that they belong together. */
 static int load_pair(const char *tpath, const char *ppath, mp2_program *p, mp2_profile *pf)
 {
@@ -19,22 +33,12 @@ static int load_pair(const char *tpath, const char *ppath, mp2_program *p, mp2_p
         trace_free(p);
         return -1;
     }
-    if (pf->n != p->n) {
-        mp2_error("%s: profile has %zu instructions, trace %s has %zu", ppath, pf->n, tpath,
-                  p->n);
-        goto out_mismatch;
+    if (prof_match_trace(pf, ppath, p) != 0) {
+        prof_free(pf);
+        trace_free(p);
+        return -1;
     }
-    for (size_t pc = 0; pc < p->n; pc++)
-        if (strcmp(pf->rows[pc].opcode, mp2_ops[p->code[pc].op].name) != 0) {
-            mp2_error("%s: pc %zu is %s in the profile but %s in %s", ppath, pc,
-                      pf->rows[pc].opcode, mp2_ops[p->code[pc].op].name, tpath);
-            goto out_mismatch;
-        }
     return 0;
-out_mismatch:
-    prof_free(pf);
-    trace_free(p);
-    return -1;
 }
 
 static double share(uint64_t c, uint64_t total)

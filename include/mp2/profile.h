@@ -43,8 +43,15 @@ int prof_write(const struct mp2_sim *s, const char *path);
 int prof_read(const char *path, mp2_profile *pf);
 void prof_free(mp2_profile *pf);
 
-/* tinspect verbs (tools/tinspect_prof.c); argv[0] is the verb.  Return the exit status. */
+struct mp2_program;
+/* 0 if pf was taken of trace p (same instruction count and opcode at every pc), else one
+ * message naming ppath and -1 (tools/tinspect_prof.c). */
+int prof_match_trace(const mp2_profile *pf, const char *ppath, const struct mp2_program *p);
+
+/* tinspect verbs (tools/tinspect_prof.c, tools/tinspect_diff.c); argv[0] is the verb.
+ * Return the exit status. */
 int tinspect_annotate(int argc, char **argv);
 int tinspect_hot(int argc, char **argv);
+int tinspect_diff(int argc, char **argv);
 
 #endif

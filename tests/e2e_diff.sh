@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# e2e_diff.sh — end-to-end check of `tinspect diff` on generated traces: the trilinear (wt)
+# and zero-order (wz) variants of one frame, simulated and profiled, then diffed.  The
+# alignment must use the stages, the resampling stage must carry most of the difference, a
+# run diffed with itself must pair every line with no delta, and the output is deterministic.
+set -u
+BIN=${BIN:-bin}
+pass=0
+fail=0
+check() { # name, then a command that must succeed
+    local name=$1
+    shift
+    if "$@"; then pass=$((pass + 1)); else fail=$((fail + 1)); echo "FAIL: $name"; fi
+}
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+
+for alg in wt wz; do
+    "$BIN/pwarp" --volume phantom:head --size 16 --alg $alg --pes 1024 --view 30,20,10 \
+        -o "$tmp/$alg" >"$tmp/$alg.gen" 2>&1 &&
+        "$BIN/mp2sim" "$tmp/$alg.trace" --profile "$tmp/$alg.prof" --quiet >"$tmp/$alg.sim" 2>&1
+    check "$alg generated and profiled" test $? -eq 0
+done
+
+"$BIN/tinspect" diff "$tmp/wt.prof" "$tmp/wz.prof" >"$tmp/d" 2>"$tmp/e"
+check "diff exit 0" test $? -eq 0
+check "diff quiet on stderr" test ! -s "$tmp/e"
+check "diff aligned by stage" grep -q '^aligned by region, stage and instruction: ' "$tmp/d"
+check "diff has the region table" grep -qE '^warp +[0-9]+ +[0-9]+ +-[0-9]+ ' "$tmp/d"
+# the largest share of the difference is resampling (stage 2.3)
+top=$(awk '/^by stage/{s=1; getline; next} s && /^total/{exit} s {print}' "$tmp/d" |
+    awk '{d=$(NF-7); sub(/^[+-]/, "", d); if (d+0 > best) {best=d+0; line=$0}} END {print line}')
+check "resampling carries most of the difference" grep -q '2.3 resample' <<<"$top"
+
+"$BIN/tinspect" diff "$tmp/wt.prof" "$tmp/wt.prof" --json >"$tmp/self" 2>&1
+check "self diff exit 0" test $? -eq 0
+check "self diff pairs every line" grep -q '"same_opcode": 0, "only_a": 0, "only_b": 0}' "$tmp/self"
+check "self diff has no differing line" grep -q '"differing_lines": 0,' "$tmp/self"
+
+"$BIN/tinspect" diff "$tmp/wt.prof" "$tmp/wz.prof" >"$tmp/d2" 2>&1
+check "diff deterministic" cmp -s "$tmp/d" "$tmp/d2"
+
+# a profile taken in another folder records a relative trace path: found next to the profile
+binabs=$(cd "$BIN" && pwd)
+(cd "$tmp" && "$binabs/mp2sim" wt.trace --profile rel.prof --quiet >/dev/null 2>&1)
+check "relative profile written" grep -q '^# trace=wt.trace ' "$tmp/rel.prof"
+"$BIN/tinspect" diff "$tmp/rel.prof" "$tmp/wz.prof" >"$tmp/d3" 2>&1
+check "relative trace path resolved" grep -q '^aligned by region, stage and instruction: ' "$tmp/d3"
+
+rm -f "$tmp/wz.trace"
+"$BIN/tinspect" diff "$tmp/wt.prof" "$tmp/wz.prof" >"$tmp/d4" 2>"$tmp/e4"
+check "missing trace still exit 0" test $? -eq 0
+check "missing trace noted" \
+    grep -q "^note: B's trace is not used (.*wz.trace: cannot open" "$tmp/d4"
+check "missing trace warned once" test "$(wc -l <"$tmp/e4")" -eq 1
+
+echo "e2e_diff: $pass passed, $fail failed"
+[ "$fail" -eq 0 ]
