@@ -465,11 +465,11 @@ static int indirect(mp2_sim *s, const mp2_insn *in, unsigned width, int store)
     uint8_t *base = pe->pmem;
     const size_t S = pe->stride;
     const uint32_t imm = in->imm;
-#define IND_LOOP(BODY)                                                                        \
+#define IND_LOOP(RW, BODY)                                                                    \
     for (uint32_t p = 0; p < P; p++) {                                                        \
         if (p + AHEAD < P)                                                                    \
             __builtin_prefetch(base + (size_t)(p + AHEAD) * S + (uint32_t)(A[p + AHEAD] + imm), \
-                               store);                                                        \
+                               RW);                                                           \
         if (!pe->mask[p])                                                                     \
             continue;                                                                         \
         uint32_t addr = A[p] + imm;                                                           \
@@ -480,15 +480,15 @@ static int indirect(mp2_sim *s, const mp2_insn *in, unsigned width, int store)
     }
     if (store) {
         switch (width) {
-        case 1: IND_LOOP(*q = (uint8_t)R[p]) break;
-        case 2: IND_LOOP(uint16_t v = (uint16_t)R[p]; memcpy(q, &v, 2)) break;
-        default: IND_LOOP(memcpy(q, &R[p], 4)) break;
+        case 1: IND_LOOP(1, *q = (uint8_t)R[p]) break;
+        case 2: IND_LOOP(1, uint16_t v = (uint16_t)R[p]; memcpy(q, &v, 2)) break;
+        default: IND_LOOP(1, memcpy(q, &R[p], 4)) break;
         }
     } else {
         switch (width) {
-        case 1: IND_LOOP(R[p] = *q) break;
-        case 2: IND_LOOP(uint16_t v; memcpy(&v, q, 2); R[p] = v) break;
-        default: IND_LOOP(memcpy(&R[p], q, 4)) break;
+        case 1: IND_LOOP(0, R[p] = *q) break;
+        case 2: IND_LOOP(0, uint16_t v; memcpy(&v, q, 2); R[p] = v) break;
+        default: IND_LOOP(0, memcpy(&R[p], q, 4)) break;
         }
     }
 #undef IND_LOOP
