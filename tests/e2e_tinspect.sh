@@ -42,6 +42,20 @@ for b in mp2sim pwarp tinspect; do
     check "$b --help prints usage" grep -qi 'usage' "$tmp/help"
 done
 
+# With a profile: communication per unit and class, and per line in annotate.
+"$BIN/mp2sim" --quiet traces/bench/router_1k.trace --profile "$tmp/r.prof"
+check "profile written" test -s "$tmp/r.prof"
+"$BIN/tinspect" summary traces/bench/router_1k.trace --profile "$tmp/r.prof" >"$tmp/sp" 2>&1
+check "summary --profile exit 0" test $? -eq 0
+check "summary --profile: router rounds per unit" \
+    grep -qE '^  ROUTER +28 +[0-9]+ +0 +[0-9]+ +[0-9]+ +[0-9]+$' "$tmp/sp"
+check "summary --profile: the all-to-one send tops communication" \
+    grep -qE '^  pc +[0-9]+ line +[0-9]+ +[0-9]+ comm cycles +4096 rounds' "$tmp/sp"
+"$BIN/tinspect" annotate traces/bench/router_1k.trace "$tmp/r.prof" >"$tmp/an"
+check "annotate shows conflicts" grep -q 'rounds conflicts  instruction' "$tmp/an"
+"$BIN/tinspect" summary traces/example.trace --profile "$tmp/r.prof" 2>"$tmp/err"
+check "summary with another trace's profile exits 2" test $? -eq 2
+
 # Determinism: the same input gives the same bytes.
 "$BIN/tinspect" summary --json traces/example.trace >"$tmp/json2"
 check "summary deterministic" cmp -s "$tmp/json" "$tmp/json2"

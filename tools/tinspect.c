@@ -8,6 +8,7 @@
 
 #include "mp2/isa.h"
 #include "mp2/profile.h"
+#include "mp2/stats.h"
 #include "mp2/trace.h"
 #include "mp2/util.h"
 
@@ -19,8 +20,12 @@ static void usage(FILE *fp)
             "verbs:\n"
             "  disasm FILE.trace            numbered listing: pc, source line, labels, unit,\n"
             "                               op class, instruction, source comment\n"
-            "  summary [--json] FILE.trace  instruction mix by unit and op class, regions,\n"
-            "                               the .pmem image, the .output and .meta keys\n"
+            "  summary [--json] FILE.trace [--profile FILE.prof]\n"
+            "                               instruction mix by unit and op class, regions,\n"
+            "                               the .pmem image, the .output and .meta keys; with\n"
+            "                               a profile also executions, cycles, masked PE-cycles\n"
+            "                               and communication (cycles, router rounds,\n"
+            "                               conflicts) per unit and class, and the top lines\n"
             "  annotate FILE.trace FILE.prof   the listing with each line's cycles, share of\n"
             "                               the total, SIMD efficiency, masked PE-cycles and\n"
             "                               communication (X-net/router cycles, router rounds,\n"
@@ -248,13 +253,80 @@ static void summary_json(const mp2_program *p, const summary *s)
     printf("}\n}\n");
 }
 
+/* The dynamic side of summary: with a profile, what each unit and class executed and where
+ * the communication went. */
+static void summary_profile(const mp2_program *p, const mp2_profile *pf)
+{
+    mp2_pcstat u[UNIT_COUNT], c[CLASS_COUNT];
+    memset(u, 0, sizeof u);
+    memset(c, 0, sizeof c);
+    for (size_t pc = 0; pc < p->n; pc++) {
+        const mp2_opinfo *oi = &mp2_ops[p->code[pc].op];
+        const mp2_pcstat *s = &pf->rows[pc].s;
+        mp2_pcstat *d[2] = {&u[oi->unit], &c[oi->cls]};
+        for (int k = 0; k < 2; k++) {
+            d[k]->executions += s->executions;
+            d[k]->cycles += s->cycles;
+            d[k]->comm += s->comm;
+            d[k]->rounds += s->rounds;
+            d[k]->conflicts += s->conflicts;
+            d[k]->masked += s->masked;
+        }
+    }
+    printf("\nprofile      %llu cycles on %s (%u PEs)\n", (unsigned long long)pf->cycles,
+           pf->machine, pf->pes);
+    printf("  %-8s %12s %14s %14s %12s %10s %12s\n", "", "executions", "cycles",
+           "masked PE-cyc", "comm cycles", "rounds", "conflicts");
+    for (int k = 0; k < UNIT_COUNT; k++)
+        if (u[k].executions)
+            printf("  %-8s %12llu %14llu %14llu %12llu %10llu %12llu\n", mp2_unit_names[k],
+                   (unsigned long long)u[k].executions, (unsigned long long)u[k].cycles,
+                   (unsigned long long)u[k].masked, (unsigned long long)u[k].comm,
+                   (unsigned long long)u[k].rounds, (unsigned long long)u[k].conflicts);
+    printf("  by class (communication classes)\n");
+    for (int k = 0; k < CLASS_COUNT; k++)
+        if (c[k].executions && c[k].comm)
+            printf("  %-8s %12llu %14llu %14llu %12llu %10llu %12llu\n", mp2_class_names[k],
+                   (unsigned long long)c[k].executions, (unsigned long long)c[k].cycles,
+                   (unsigned long long)c[k].masked, (unsigned long long)c[k].comm,
+                   (unsigned long long)c[k].rounds, (unsigned long long)c[k].conflicts);
+    /* the five instructions with the most communication cycles */
+    uint32_t top[5];
+    int nt = 0;
+    for (uint32_t pc = 0; pc < p->n; pc++) {
+        uint64_t v = pf->rows[pc].s.comm;
+        if (!v)
+            continue;
+        int at = nt < 5 ? nt++ : 5;
+        while (at > 0 && pf->rows[top[at - 1]].s.comm < v) {
+            if (at < 5)
+                top[at] = top[at - 1];
+            at--;
+        }
+        if (at < 5)
+            top[at] = pc;
+    }
+    if (nt)
+        printf("  most communication\n");
+    for (int k = 0; k < nt; k++) {
+        char dis[256];
+        const mp2_pcstat *s = &pf->rows[top[k]].s;
+        trace_disasm_insn(p, top[k], dis, sizeof dis);
+        printf("  pc %5u line %5u  %10llu comm cycles %8llu rounds %9llu conflicts  %s\n",
+               top[k], p->line[top[k]], (unsigned long long)s->comm,
+               (unsigned long long)s->rounds, (unsigned long long)s->conflicts, dis);
+    }
+}
+
 static int cmd_summary(int argc, char **argv)
 {
     int json = 0;
-    const char *file = NULL;
+    const char *file = NULL, *prof = NULL;
     for (int i = 0; i < argc; i++) {
         if (strcmp(argv[i], "--json") == 0)
             json = 1;
+        else if (strcmp(argv[i], "--profile") == 0 && i + 1 < argc)
+            prof = argv[++i];
         else if (argv[i][0] == '-' || file) {
             mp2_error("summary: unexpected argument '%s' (see tinspect --help)", argv[i]);
             return MP2_EXIT_INPUT;
@@ -271,12 +343,24 @@ static int cmd_summary(int argc, char **argv)
         return MP2_EXIT_INPUT;
     summarize(&p, &s);
     int rc = load_image(&p, &s);
+    mp2_profile pf;
+    memset(&pf, 0, sizeof pf);
+    if (rc == 0 && prof && (prof_read(prof, &pf) != 0 || prof_match_trace(&pf, prof, &p) != 0))
+        rc = -1;
+    if (rc == 0 && prof && json) {
+        mp2_error("summary: --profile is for the text summary (use annotate for the rows)");
+        rc = -1;
+    }
     if (rc == 0) {
         if (json)
             summary_json(&p, &s);
         else
             summary_text(&p, &s);
+        if (prof)
+            summary_profile(&p, &pf);
     }
+    if (prof)
+        prof_free(&pf);
     free(s.region_begins);
     free(s.region_ends);
     pmem_free(&s.img);

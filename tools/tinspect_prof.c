@@ -77,8 +77,8 @@ int tinspect_annotate(int argc, char **argv)
            "and array overlap, so shares need not add up to 100%%)\n",
            p.path, pf.machine, pf.pes, (unsigned long long)pf.cycles,
            pf.clock_mhz > 0 ? (double)pf.cycles / pf.clock_mhz * 1e-3 : 0.0);
-    printf(";%5s %5s %10s %12s %6s %6s %14s %10s %7s  %s\n", "pc", "line", "execs", "cycles",
-           "share", "SIMD", "masked", "comm", "rounds", "instruction");
+    printf(";%5s %5s %10s %12s %6s %6s %14s %10s %7s %9s  %s\n", "pc", "line", "execs",
+           "cycles", "share", "SIMD", "masked", "comm", "rounds", "conflicts", "instruction");
     for (uint32_t pc = 0; pc <= p.n; pc++) {
         for (size_t i = 0; i < p.nlabels; i++)
             if (p.labels[i].pc == pc)
@@ -88,11 +88,11 @@ int tinspect_annotate(int argc, char **argv)
         const mp2_pcstat *s = &pf.rows[pc].s;
         char dis[256], eb[16];
         trace_disasm_insn(&p, pc, dis, sizeof dis);
-        printf("%6u %5u %10llu %12llu %5.1f%% %6s %14llu %10llu %7llu  %s%s%s\n", pc,
+        printf("%6u %5u %10llu %12llu %5.1f%% %6s %14llu %10llu %7llu %9llu  %s%s%s\n", pc,
                p.line[pc], (unsigned long long)s->executions, (unsigned long long)s->cycles,
                share(s->cycles, pf.cycles), eff_text(&p, &pf, pc, eb, sizeof eb),
                (unsigned long long)s->masked, (unsigned long long)s->comm,
-               (unsigned long long)s->rounds, dis, p.comment[pc] ? "  ; " : "",
+               (unsigned long long)s->rounds, (unsigned long long)s->conflicts, dis, p.comment[pc] ? "  ; " : "",
                p.comment[pc] ? p.comment[pc] : "");
     }
     printf("; total: %llu instruction cycles, %llu masked PE-cycles\n",
