@@ -53,7 +53,7 @@ expect_err "--pes" --native --pes 2000
 expect_err "--size" --native --size 100
 expect_err "--view" --native --view 1,2
 expect_err "--tf" --native --tf 5,1,0.3
-expect_err "not implemented" --volume phantom:head
+expect_err "trace generation needs -o PREFIX" --volume phantom:head
 "$PWARP" --help | grep -q -- "--volume" && ok "--help" || bad "--help"
 
 echo "e2e_pwarp: $fails failed"
