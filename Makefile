@@ -21,7 +21,7 @@ PROGS    := $(BIN)/mp2sim $(BIN)/pwarp $(BIN)/tinspect
 TEST_SRC := $(wildcard tests/test_*.c)
 TESTS    := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 
-.PHONY: all test asan clean run traces bench data fuzz isadoc
+.PHONY: all test asan clean run traces bench paper data fuzz isadoc
 all: $(PROGS)
 
 $(BUILD)/%.o: %.c
@@ -71,6 +71,12 @@ traces: all
 # Simulator speed on the committed benchmark traces (public tools only: bash, date).
 bench: all
 	@BIN=$(BIN) bash tools/bench.sh
+
+# The paper's tables next to the simulated ones (needs `make data`; long: every frame of
+# Tables 1-7; SIZES="64 128" runs a subset).
+paper: all
+	@[ -f data/brain.256x256x109 ] || { echo "make paper needs the MR brain: run make data"; exit 2; }
+	@BIN=$(BIN) bash tools/paper.sh
 
 # Real volumes from Debian packages, into data/ (nothing is installed system-wide).
 data:
