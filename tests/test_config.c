@@ -69,7 +69,7 @@ static int load_variant(int n, const char *repl, char *msg, size_t size)
     size_t len;
     assert_int_equal(mp2_read_file("tests/data/core-1k.cfg", &data, &len), 0);
     char path[64];
-    snprintf(path, sizeof path, "build/test_config.%d.cfg", (int)getpid());
+    snprintf(path, sizeof path, "/tmp/mp2-test_config.%d.cfg", (int)getpid());
     FILE *fp = fopen(path, "w");
     assert_non_null(fp);
     int line = 1;

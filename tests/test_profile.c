@@ -14,7 +14,7 @@
 
 static void tmpname(char *buf, size_t size, const char *tag)
 {
-    snprintf(buf, size, "build/test_profile.%d.%s", (int)getpid(), tag);
+    snprintf(buf, size, "/tmp/mp2-test_profile.%d.%s", (int)getpid(), tag);
 }
 
 static void test_round_trip(void **state)

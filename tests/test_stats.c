@@ -100,8 +100,8 @@ static void test_json_and_timeline(void **state)
     simtest t;
     assert_int_equal(simtest_text(&t, &m, regions_text), 0);
     char js[64], tl[64];
-    snprintf(js, sizeof js, "build/test_stats.%d.json", (int)getpid());
-    snprintf(tl, sizeof tl, "build/test_stats.%d.tl.json", (int)getpid());
+    snprintf(js, sizeof js, "/tmp/mp2-test_stats.%d.json", (int)getpid());
+    snprintf(tl, sizeof tl, "/tmp/mp2-test_stats.%d.tl.json", (int)getpid());
     assert_int_equal(stats_write_json(&t.s, js), 0);
     assert_int_equal(stats_write_timeline(&t.s, tl), 0);
     char *j = slurp(js), *e = slurp(tl);
