@@ -844,11 +844,25 @@ int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t 
         trace_add_meta(&p, "pes", buf);
         snprintf(buf, sizeof buf, "%d", g.G);
         trace_add_meta(&p, "ghost", buf);
+        if (g.oct) {
+            snprintf(buf, sizeof buf, "%u", g.a_ocon + OC_NN);
+            trace_add_meta(&p, "count_addr", buf);
+            snprintf(buf, sizeof buf, "%u", g.a_nodes);
+            trace_add_meta(&p, "nodes_addr", buf);
+        }
         rc = pmem_write(ppath, &img, 1);
         if (rc == 0)
             rc = trace_save(&p, tpath);
         pmem_free(&img);
+        if (rc == 0 && g.oct && o->lb == 1)
+            rc = gen_balance(&g, prefix, rep);
         if (rep) {
+            if (g.oct) {
+                rep->nodes_max = g.plan.sa.max;
+                rep->nodes = g.os.nnodes;
+                rep->balance_trace = o->lb == 1;
+                rep->balance_iterations = g.plan.iterations;
+            }
             rep->pmem_used = e.pmem_top;
             rep->ghost = (uint32_t)g.G;
             rep->margin_max = g.mmax;

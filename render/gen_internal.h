@@ -127,6 +127,10 @@ void gen_oct_warp(gen_ctx *g, emit_t *e);
 void gen_oct_free(gen_ctx *g);
 void gen_put_record(uint8_t *at, const oct_node *nd);
 
+/* The static balancing preprocess as its own trace, PREFIX.balance.{trace,pmem}
+ * (gen_balance.c). */
+int gen_balance(gen_ctx *g, const char *prefix, gen_report *rep);
+
 /* Precompositing (gen_precomp.c): the sample stream of one PE.  gen_out replaces gen_send;
  * gen_out_begin / gen_out_end bracket the warp stage. */
 void gen_out_begin(gen_ctx *g, emit_t *e);

@@ -1,7 +1,9 @@
 /* main.c — bin/pwarp: the permutation-warping volume renderer, run natively.
  * Loads and classifies a volume, builds the view transform and permutation, the slice-and-dice
  * layout, per-PE octrees and a load-balancing plan, renders the image and writes it with a JSON
- * of the per-PE facts the paper reports.  Trace generation is a later addition. */
+ * of the per-PE facts the paper reports; then (without --native) writes the frame's SIMD
+ * program and PE memory for bin/mp2sim, and with --lb static also the balancing preprocess as
+ * its own trace (PREFIX.balance.trace). */
 #include "mp2/balance.h"
 #include "mp2/classify.h"
 #include "mp2/layout.h"
@@ -37,7 +39,8 @@ static const char usage[] =
     "  --pmem B          PE memory of the target machine for the trace (default 65536)\n"
     "  -o PREFIX         write PREFIX.native.png, PREFIX.json (and, with --lb static,\n"
     "                    PREFIX.lb_before.png and PREFIX.lb_after.png); without --native\n"
-    "                    also PREFIX.trace and PREFIX.pmem for bin/mp2sim\n"
+    "                    also PREFIX.trace and PREFIX.pmem for bin/mp2sim (octree variants\n"
+    "                    with --lb static: PREFIX.balance.trace and .pmem, the preprocess)\n"
     "  -h, --help        this text\n";
 
 typedef struct opts {
@@ -354,6 +357,14 @@ int main(int argc, char **argv)
                    "margin processors %llu, at most %u per PE)\n",
                    o.prefix, (unsigned long long)rep.insns, o.prefix, rep.pmem_used, rep.ghost,
                    (unsigned long long)rep.margin_total, rep.margin_max);
+            if (warp_octree(o.alg))
+                printf("  octree trace: %llu node records, at most %u per PE at the start of the "
+                       "frame (11 bytes each)\n", (unsigned long long)rep.nodes, rep.nodes_max);
+            if (rep.balance_trace)
+                printf("  balance trace: %s.balance.trace, %llu instructions; %s.balance.pmem, %u "
+                       "bytes per PE (the host plan took %u iterations)\n", o.prefix,
+                       (unsigned long long)rep.balance_insns, o.prefix, rep.balance_pmem,
+                       rep.balance_iterations);
         }
     }
     free(r.img);

@@ -33,6 +33,11 @@ typedef struct gen_report {
     uint64_t margin_total; /* margin processors over all PEs */
     uint64_t insns;        /* static instructions */
     uint32_t nodes_max;    /* octree variants: most node records one PE starts the frame with */
+    uint64_t nodes;        /* octree variants: node records over all PEs */
+    int balance_trace;     /* 1 if PREFIX.balance.trace / .pmem were written (--lb static) */
+    uint64_t balance_insns;/* static instructions of the balance trace */
+    uint32_t balance_pmem; /* bytes per PE of the balance trace */
+    uint32_t balance_iterations; /* iterations of the host plan (the trace performs the same) */
 } gen_report;
 
 /* Write PREFIX.trace and PREFIX.pmem (and, for octree variants with static balancing, the
