@@ -844,6 +844,10 @@ int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t 
         trace_add_meta(&p, "pes", buf);
         snprintf(buf, sizeof buf, "%d", g.G);
         trace_add_meta(&p, "ghost", buf);
+        snprintf(buf, sizeof buf, "%u", g.a_scra);
+        trace_add_meta(&p, "screen_alpha_addr", buf);
+        snprintf(buf, sizeof buf, "%u", g.a_scrc);
+        trace_add_meta(&p, "screen_color_addr", buf);
         if (g.oct) {
             snprintf(buf, sizeof buf, "%u", g.a_ocon + OC_NN);
             trace_add_meta(&p, "count_addr", buf);

@@ -1,0 +1,287 @@
+/* test_gen.c — trace generation end to end: for a representative set of variants (wz, wt,
+ * wzo, wto; thresholds 0 and 10; balancing none, static, dynamic; precompositing on and off;
+ * phantoms at 32³ on 1K PEs and 64³ on 4K) the generated program, run on the simulator,
+ * gives pwarp's native image within one grey level, every screen sample bit-identical to the
+ * native warp's (without precompositing), and no router collisions.  The static balancing
+ * preprocess trace leaves exactly the host plan's node lists; octree variants of 256³ on 4K
+ * PEs fail at generation for lack of PE memory while the baseline fits. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "mp2/balance.h"
+#include "mp2/classify.h"
+#include "mp2/gen.h"
+#include "mp2/layout.h"
+#include "mp2/octree.h"
+#include "mp2/sim.h"
+#include "mp2/trace.h"
+#include "mp2/util.h"
+#include "mp2/view.h"
+#include "mp2/volume.h"
+#include "mp2/warp.h"
+
+static char tmpdir[256];
+
+static int setup(void **state)
+{
+    (void)state;
+    snprintf(tmpdir, sizeof tmpdir, "/tmp/mp2gen.XXXXXX");
+    return mkdtemp(tmpdir) ? 0 : -1;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    char cmd[300];
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmpdir);
+    return system(cmd) == 0 ? 0 : -1;
+}
+
+typedef struct gcase {
+    const char *volume;
+    uint32_t n, pes;
+    warp_alg alg;
+    int threshold, lb, precomposite;
+} gcase;
+
+/* Native warp and image as pwarp computes them. */
+static void native(const gcase *c, const vol_t *vol, const cls_tf *tf, const view_t *vw,
+                   const lay_t *l, warp_screen *s, uint8_t *img)
+{
+    cls_vol cv;
+    oct_set o;
+    bal_plan plan;
+    warp_comp f;
+    int oct = warp_octree(c->alg);
+    cls_classify(vol, tf, &cv);
+    if (oct) {
+        oct_build(vol, l, c->threshold, &o);
+        if (c->lb == 1)
+            bal_static(&o, l, &plan);
+        else
+            bal_none(&o, l, &plan);
+    }
+    warp_screen_build(&cv, vw, l, c->alg, oct ? &o : NULL, oct ? &plan : NULL, s);
+    warp_composite(l, s, c->precomposite, img, &f);
+    if (oct) {
+        bal_free(&plan);
+        oct_free(&o);
+    }
+    cls_free(&cv);
+}
+
+static uint32_t meta_u(const mp2_program *p, const char *key)
+{
+    const char *v = trace_meta(p, key);
+    assert_non_null(v);
+    return (uint32_t)strtoul(v, NULL, 10);
+}
+
+/* Run TRACE on the spec machine; returns the end state in *end (caller frees) and the frame. */
+static uint8_t *simulate(const char *path, uint32_t pes, mp2_program *p, mp2_pmem_image *end,
+                         uint64_t *collisions)
+{
+    mp2_machine m;
+    mp2_pmem_image img;
+    mp2_sim s;
+    assert_int_equal(trace_load(p, path), 0);
+    assert_int_equal(trace_load_pmem(p, &img), 0);
+    assert_int_equal(machine_spec(&m, pes), 0);
+    assert_int_equal(sim_init(&s, &m, p, &img, 0), 0);
+    assert_int_equal(sim_run(&s), 0);
+    uint32_t w = 0, h = 0;
+    uint8_t *frame = p->output.present ? sim_frame(&s, &w, &h) : NULL;
+    *collisions = s.st.net.router_collisions;
+    sim_end_state(&s, end);
+    sim_free(&s);
+    pmem_free(&img);
+    return frame;
+}
+
+static uint32_t rd32(const uint8_t *m)
+{
+    return (uint32_t)m[0] | (uint32_t)m[1] << 8 | (uint32_t)m[2] << 16 | (uint32_t)m[3] << 24;
+}
+
+static void run_case(const gcase *c)
+{
+    vol_t vol;
+    view_t vw;
+    lay_t l;
+    cls_tf tf = cls_tf_default();
+    assert_int_equal(vol_load(c->volume, c->n, &vol), 0);
+    assert_int_equal(lay_init(&l, vol.n, c->pes), 0);
+    view_init(&vw, vol.n, 30, 20, 10);
+    uint32_t n = vol.n;
+    uint8_t *want = mp2_malloc((size_t)n * n);
+    warp_screen scr;
+    native(c, &vol, &tf, &vw, &l, &scr, want);
+
+    char prefix[400], path[420];
+    snprintf(prefix, sizeof prefix, "%s/%s_%u_%u_t%d_lb%d_p%d", tmpdir, warp_alg_name(c->alg), n,
+             c->pes, c->threshold, c->lb, c->precomposite);
+    gen_opts o = {c->alg, c->threshold, c->lb, c->precomposite, 65536, 4};
+    gen_report rep;
+    memset(&rep, 0, sizeof rep);
+    assert_int_equal(gen_frame(&vol, &tf, &vw, &l, &o, prefix, &rep), 0);
+    snprintf(path, sizeof path, "%s.trace", prefix);
+    mp2_program p;
+    mp2_pmem_image end;
+    uint64_t coll = 1;
+    uint8_t *got = simulate(path, c->pes, &p, &end, &coll);
+    assert_non_null(got);
+    int worst = 0;
+    for (size_t i = 0; i < (size_t)n * n; i++) {
+        int d = abs((int)got[i] - (int)want[i]);
+        if (d > worst)
+            worst = d;
+    }
+    if (worst > 1)
+        fprintf(stderr, "%s: max difference %d\n", prefix, worst);
+    assert_true(worst <= 1);
+    assert_int_equal(coll, 0);
+
+    /* Without precompositing each screen voxel holds the sample itself: bit-identical. */
+    if (!c->precomposite) {
+        uint32_t sa = meta_u(&p, "screen_alpha_addr"), sc = meta_u(&p, "screen_color_addr");
+        uint64_t bad = 0;
+        for (uint32_t z = 0; z < n; z++)
+            for (uint32_t y = 0; y < n; y++)
+                for (uint32_t x = 0; x < n; x++) {
+                    int32_t q[3] = {(int32_t)x, (int32_t)y, (int32_t)z};
+                    uint32_t pe = lay_pe_of_voxel(&l, q);
+                    uint32_t lx = x % l.bs[0], ly = y % l.bs[1], lz = z % l.bs[2];
+                    uint32_t off = ((lz * l.bs[1] + ly) * l.bs[0] + lx) * 4;
+                    const uint8_t *m = end.data + (size_t)pe * end.bytes;
+                    size_t v = vol_index(n, x, y, z);
+                    float a, col;
+                    uint32_t ua = rd32(m + sa + off), uc = rd32(m + sc + off);
+                    memcpy(&a, &ua, 4);
+                    memcpy(&col, &uc, 4);
+                    if (memcmp(&a, &scr.alpha[v], 4) != 0 || memcmp(&col, &scr.color[v], 4) != 0)
+                        bad++;
+                }
+        if (bad)
+            fprintf(stderr, "%s: %llu screen voxels differ\n", prefix, (unsigned long long)bad);
+        assert_int_equal(bad, 0);
+    }
+    free(got);
+    pmem_free(&end);
+    trace_free(&p);
+
+    /* The balancing preprocess leaves the lists the frame trace starts from. */
+    if (warp_octree(c->alg) && c->lb == 1) {
+        assert_int_equal(rep.balance_trace, 1);
+        mp2_program fp, bp;
+        mp2_pmem_image fimg, bend;
+        snprintf(path, sizeof path, "%s.trace", prefix);
+        assert_int_equal(trace_load(&fp, path), 0);
+        assert_int_equal(trace_load_pmem(&fp, &fimg), 0);
+        snprintf(path, sizeof path, "%s.balance.trace", prefix);
+        uint8_t *none = simulate(path, c->pes, &bp, &bend, &coll);
+        assert_null(none);
+        uint32_t fc = meta_u(&fp, "count_addr"), fn = meta_u(&fp, "nodes_addr");
+        uint32_t bc = meta_u(&bp, "count_addr"), bn = meta_u(&bp, "nodes_addr");
+        uint32_t bi = meta_u(&bp, "iterations_addr");
+        for (uint32_t pe = 0; pe < c->pes; pe++) {
+            const uint8_t *fm = fimg.data + (size_t)pe * fimg.bytes;
+            const uint8_t *bm = bend.data + (size_t)pe * bend.bytes;
+            uint32_t k = rd32(fm + fc);
+            assert_int_equal(rd32(bm + bc), k);
+            assert_memory_equal(fm + fn, bm + bn, (size_t)k * 11);
+        }
+        assert_int_equal(rd32(bend.data + bi + 4), rep.balance_iterations);
+        pmem_free(&fimg);
+        pmem_free(&bend);
+        trace_free(&fp);
+        trace_free(&bp);
+    }
+    warp_screen_free(&scr);
+    free(want);
+    view_free(&vw);
+    vol_free(&vol);
+}
+
+static const gcase small[] = {
+    {"phantom:head", 32, 1024, WARP_WZ, 0, 0, 0},
+    {"phantom:head", 32, 1024, WARP_WT, 0, 0, 0},
+    {"phantom:head", 32, 1024, WARP_WZO, 0, 0, 0},
+    {"phantom:head", 32, 1024, WARP_WZO, 10, 0, 0},
+    {"phantom:head", 32, 1024, WARP_WTO, 0, 0, 0},
+    {"phantom:head", 32, 1024, WARP_WTO, -1, 0, 0},
+    {"phantom:head", 32, 1024, WARP_WTO, 10, 0, 0},
+    {"phantom:head", 32, 1024, WARP_WZO, 10, 1, 0},
+    {"phantom:head", 32, 1024, WARP_WTO, 10, 1, 0},
+    {"phantom:head", 32, 1024, WARP_WZO, 10, 2, 0},
+    {"phantom:head", 32, 1024, WARP_WTO, 10, 2, 0},
+    {"phantom:head", 32, 1024, WARP_WT, 0, 0, 1},
+    {"phantom:head", 32, 1024, WARP_WZO, 0, 0, 1},
+    {"phantom:head", 32, 1024, WARP_WTO, 10, 1, 1},
+    {"phantom:sphere", 32, 1024, WARP_WTO, 10, 2, 1},
+};
+
+static const gcase medium[] = {
+    {"phantom:head", 64, 4096, WARP_WT, 0, 0, 0},
+    {"phantom:head", 64, 4096, WARP_WZO, 0, 0, 0},
+    {"phantom:head", 64, 4096, WARP_WTO, 10, 1, 0},
+    {"phantom:head", 64, 4096, WARP_WTO, 10, 2, 0},
+    {"phantom:head", 64, 4096, WARP_WTO, 10, 1, 1},
+    {"phantom:box64", 64, 4096, WARP_WZO, 0, 1, 0},
+};
+
+static void test_small(void **state)
+{
+    (void)state;
+    for (size_t i = 0; i < sizeof small / sizeof small[0]; i++)
+        run_case(&small[i]);
+}
+
+static void test_medium(void **state)
+{
+    (void)state;
+    for (size_t i = 0; i < sizeof medium / sizeof medium[0]; i++)
+        run_case(&medium[i]);
+}
+
+/* The paper's Table 3 has no 4K row at 256³: octree variants do not fit 64 KB per PE there
+ * (the node list must hold the whole block while the octree is built), the baseline does. */
+static void test_memory(void **state)
+{
+    (void)state;
+    vol_t vol;
+    view_t vw;
+    lay_t l;
+    cls_tf tf = cls_tf_default();
+    char prefix[400];
+    assert_int_equal(vol_load("phantom:sphere", 256, &vol), 0);
+    assert_int_equal(lay_init(&l, vol.n, 4096), 0);
+    view_init(&vw, vol.n, 0, 0, 0);
+    gen_opts o = {WARP_WZO, 0, 0, 0, 65536, 4};
+    snprintf(prefix, sizeof prefix, "%s/m256", tmpdir);
+    mp2_set_progname("test_gen");
+    fprintf(stderr, "(the next line is the expected generation error)\n");
+    assert_int_equal(gen_frame(&vol, &tf, &vw, &l, &o, prefix, NULL), -1);
+    o.alg = WARP_WZ;
+    gen_report rep;
+    assert_int_equal(gen_frame(&vol, &tf, &vw, &l, &o, prefix, &rep), 0);
+    assert_true(rep.pmem_used <= 65536);
+    view_free(&vw);
+    vol_free(&vol);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_small),
+        cmocka_unit_test(test_medium),
+        cmocka_unit_test(test_memory),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}
