@@ -18,8 +18,12 @@
  *     from the end of its list, receives from behind and then from ahead (staged, then
  *     appended), until no edge carries anything.
  *
+ * Its .output is the load map after balancing, one pixel per PE (node count, at most 255);
+ * PREFIX.balance.native.png is the host plan's map, so the simulated preprocess is checked
+ * like a frame.
+ *
  * PE memory: CNT (node count), ITER (phase-1 and total iterations, written at the end on every
- * PE), NODES (11-byte records, the build capacity of the frame trace), IN (records received in
+ * PE), IMG (the load-map pixel), NODES (11-byte records, the build capacity of the frame trace), IN (records received in
  * one path iteration). */
 #include <stdio.h>
 #include <stdlib.h>
@@ -32,7 +36,7 @@
 
 typedef struct bal_gen {
     gen_ctx *g;
-    uint32_t a_cnt, a_iter, a_nodes, a_in, cap;
+    uint32_t a_cnt, a_iter, a_img, a_nodes, a_in, cap;
 } bal_gen;
 
 /* ACU loop for (sj = 0; sj < sn; sj++) with sn an ACU register. */
@@ -363,6 +367,9 @@ static void program(bal_gen *b, emit_t *e)
     emit_rsi(e, OP_st32, t, zero, (int32_t)b->a_iter);
     emit_rs(e, OP_lis, t, si);
     emit_rsi(e, OP_st32, t, zero, (int32_t)b->a_iter + 4);
+    emit_stage(e, "LB preprocess: the load map, one pixel per PE (node count, at most 255)");
+    emit_rri(e, OP_mini, t, len, 255);
+    emit_rsi(e, OP_st8, t, zero, (int32_t)b->a_img);
     emit_n(e, OP_endregion, "balance");
     emit_none(e, OP_halt);
     emit_free(e, kb), emit_free(e, kf), emit_free(e, rf), emit_free(e, rb), emit_free(e, base);
@@ -387,7 +394,7 @@ int gen_balance(gen_ctx *g, const char *prefix, gen_report *rep)
     memset(&b, 0, sizeof b);
     b.g = g;
     b.cap = g->ncap;
-    size_t plen = strlen(prefix) + 24;
+    size_t plen = strlen(prefix) + 32;
     char *tpath = mp2_malloc(plen), *ppath = mp2_malloc(plen);
     snprintf(tpath, plen, "%s.balance.trace", prefix);
     snprintf(ppath, plen, "%s.balance.pmem", prefix);
@@ -401,6 +408,8 @@ int gen_balance(gen_ctx *g, const char *prefix, gen_report *rep)
     else b.a_cnt = (uint32_t)a;
     if (rc == 0 && (a = emit_alloc(&e, "iterations (exchange, total)", 8, 4)) < 0) rc = -1;
     else b.a_iter = (uint32_t)a;
+    if (rc == 0 && (a = emit_alloc(&e, "load map pixel", 1, 4)) < 0) rc = -1;
+    else b.a_img = (uint32_t)a;
     if (rc == 0 && (a = emit_alloc(&e, "node list", b.cap * NR_BYTES + 1, 4)) < 0) rc = -1;
     else b.a_nodes = (uint32_t)a;
     if (rc == 0 && (a = emit_alloc(&e, "records received in one path iteration",
@@ -449,9 +458,19 @@ int gen_balance(gen_ctx *g, const char *prefix, gen_report *rep)
         trace_add_meta(&p, "nodes_addr", buf);
         snprintf(buf, sizeof buf, "%u", g->plan.iterations);
         trace_add_meta(&p, "host_iterations", buf);
+        p.output = (mp2_output){1, l->gx, l->gy, b.a_img, PIX_U8, 1, 1, 0, 1, 1};
         rc = pmem_write(ppath, &img, 1);
         if (rc == 0)
             rc = trace_save(&p, tpath);
+        if (rc == 0) {
+            /* the host plan's load map, what the trace's .output must reproduce */
+            uint8_t *map = mp2_malloc(l->pes);
+            for (uint32_t pe = 0; pe < l->pes; pe++)
+                map[pe] = (uint8_t)(g->plan.after[pe] > 255 ? 255 : g->plan.after[pe]);
+            snprintf(ppath, plen, "%s.balance.native.png", prefix);
+            rc = mp2_png_write_gray8(ppath, map, l->gx, l->gy);
+            free(map);
+        }
         pmem_free(&img);
         if (rep) {
             rep->balance_insns = p.n;
