@@ -185,8 +185,8 @@ static void run_case(const gcase *c)
         assert_int_equal(trace_load(&fp, path), 0);
         assert_int_equal(trace_load_pmem(&fp, &fimg), 0);
         snprintf(path, sizeof path, "%s.balance.trace", prefix);
-        uint8_t *none = simulate(path, c->pes, &bp, &bend, &coll);
-        assert_null(none);
+        uint8_t *map = simulate(path, c->pes, &bp, &bend, &coll);
+        assert_non_null(map); /* the load map after balancing, one pixel per PE */
         uint32_t fc = meta_u(&fp, "count_addr"), fn = meta_u(&fp, "nodes_addr");
         uint32_t bc = meta_u(&bp, "count_addr"), bn = meta_u(&bp, "nodes_addr");
         uint32_t bi = meta_u(&bp, "iterations_addr");
@@ -196,7 +196,9 @@ static void run_case(const gcase *c)
             uint32_t k = rd32(fm + fc);
             assert_int_equal(rd32(bm + bc), k);
             assert_memory_equal(fm + fn, bm + bn, (size_t)k * 11);
+            assert_int_equal(map[pe], k > 255 ? 255 : k);
         }
+        free(map);
         assert_int_equal(rd32(bend.data + bi + 4), rep.balance_iterations);
         pmem_free(&fimg);
         pmem_free(&bend);
