@@ -1,5 +1,8 @@
-/* gen_frame.c — writes the SIMD program and PE memory of one permutation-warping frame
- * (baseline variants wz and wt): the paper's Fig. 4 as MP-2 instructions.
+/* gen_frame.c — writes the SIMD program and PE memory of one permutation-warping frame: the
+ * paper's Fig. 4 as MP-2 instructions.  This file holds the baseline (wz, wt) warp stage and
+ * the stages every variant shares; the octree variants' warp stage (Fig. 6) and dynamic
+ * balancing are in gen_octree.c, the sample stream with precompositing in gen_precomp.c, the
+ * static balancing preprocess trace in gen_balance.c.
  *
  *   1.0 PPS        every PE builds the classification tables (opacity, intensity per value)
  *   2.1 assign     each virtual processor π (a voxel of the PE's block, or a margin processor
@@ -21,7 +24,11 @@
  *   MARGIN  the PE's margin processors (x, y, z)                                       per-PE
  *   SCREEN  the PE's screen block: opacities then intensities (f32), filled by the router
  *   COL     per ray segment of the block: composited intensity and opacity
- *   FB      the frame buffer: one byte per pixel of the block's face (PEs with bz = 0) */
+ *   FB      the frame buffer: one byte per pixel of the block's face (PEs with bz = 0)
+ * and for the octree variants (gen_octree.c):
+ *   OCON    the PE's node count                                                    per-PE
+ *   DYN     dynamic balancing: the grants to the 8 neighbours (count, list offset)
+ *   NODES   the node list, 11 bytes per node, capacity the block's voxel count     per-PE */
 #include "mp2/gen.h"
 
 #include <stdio.h>
