@@ -21,6 +21,8 @@ static const char usage[] =
     "  --image F       the trace's .output frame buffer as an 8-bit grey PNG, after halt\n"
     "  --dump F        end state: PMEM, PE registers and ACU registers, .pmem format\n"
     "  --quiet         no summary on stdout\n"
+    "  --max-cycles N  stop with a fault (exit 3) past N simulated cycles; default 1e10\n"
+    "                  (13 simulated minutes), 0 for no limit\n"
     "exit status: 0 halted, 1 internal error, 2 bad input, 3 simulated fault\n";
 
 static double now_seconds(void)
@@ -35,6 +37,7 @@ int main(int argc, char **argv)
     const char *machine_path = NULL, *trace_path = NULL, *stats_path = NULL;
     const char *prof_path = NULL, *tl_path = NULL, *image_path = NULL, *dump_path = NULL;
     int quiet = 0;
+    unsigned long long max_cycles = 10000000000ull;
     mp2_set_progname(argv[0]);
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
@@ -44,6 +47,15 @@ int main(int argc, char **argv)
             return MP2_EXIT_OK;
         } else if (strcmp(a, "--quiet") == 0 || strcmp(a, "-q") == 0) {
             quiet = 1;
+            continue;
+        } else if (strcmp(a, "--max-cycles") == 0) {
+            char *end;
+            if (i + 1 >= argc || (max_cycles = strtoull(argv[i + 1], &end, 10), *end) ||
+                argv[i + 1][0] == '-') {
+                mp2_error("--max-cycles needs a number of cycles (0: no limit)");
+                return MP2_EXIT_INPUT;
+            }
+            i++;
             continue;
         } else if (strcmp(a, "--machine") == 0) {
             opt = &machine_path;
@@ -107,6 +119,7 @@ int main(int argc, char **argv)
     }
     if (sim_init(&sim, &m, &prog, have_img ? &img : NULL, tl_path != NULL) != 0)
         goto out;
+    sim.max_cycles = max_cycles;
     if (have_img) {
         pmem_free(&img);
         have_img = 0;

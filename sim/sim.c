@@ -416,6 +416,11 @@ int sim_run(mp2_sim *s)
     s->acu.state = ACU_RUN;
     ev_push(&s->evq, 0, EV_ACU, 0);
     while (!s->done && ev_pop(&s->evq, &ev) == 0) {
+        if (s->max_cycles && ev.time > s->max_cycles) {
+            sim_fault(s, "the run went past %llu cycles (--max-cycles): an endless loop?",
+                      (unsigned long long)s->max_cycles);
+            break;
+        }
         if (ev.kind == EV_ACU) {
             if (acu_step(s, ev.time) != 0)
                 break;

@@ -91,5 +91,12 @@ else
     echo "skip tinspect annotate/hot: tinspect does not dispatch them yet"
 fi
 
+# an endless loop stops at --max-cycles with a fault, not a hang
+printf '.mp2trace 1\ntop:\n    jmp top\n' >"$T/loop.trace"
+expect 3 "endless loop stops at --max-cycles" "$BIN/mp2sim" "$T/loop.trace" --max-cycles 5000
+grep -q "loop.trace:3: fault at pc 0 (jmp): the run went past 5000 cycles" "$T/err" &&
+    ok "--max-cycles message" || bad "--max-cycles message"
+expect 2 "--max-cycles needs a number" "$BIN/mp2sim" "$T/loop.trace" --max-cycles many
+
 echo "e2e_mp2sim: $fails failure(s)"
 [ "$fails" -eq 0 ]

@@ -64,6 +64,7 @@ typedef struct mp2_sim {
     uint32_t nrtime;
     /* end of run */
     int done;                /* 1: halted, -1: faulted */
+    uint64_t max_cycles;     /* stop with a fault past this simulated time (0: no limit) */
     char fault[MP2_FAULT_MSG];
 } mp2_sim;
 
