@@ -25,7 +25,7 @@ share() {
     awk -v c="${c:-0}" -v t="$3" 'BEGIN { if (c == 0 || t == 0) printf "-"; else printf "%.1f%%", 100 * c / t }'
 }
 
-printf '%-28s %6s %-4s %4s %-7s %10s %8s %6s %6s %6s %6s %6s %8s %7s %s\n' \
+printf '%-34s %6s %-4s %4s %-8s %10s %8s %6s %6s %6s %6s %6s %8s %7s %s\n' \
     trace PEs alg thr lb "sim ms" Mvox/s SIMD pps warp comp bal rounds host_s "vs native"
 status=0
 for tr in "${traces[@]}"; do
@@ -38,15 +38,16 @@ for tr in "${traces[@]}"; do
         2>"$OUT/$name.err" || rc=$?
     if [ "$rc" -ne 0 ]; then
         if grep -q '^; expect-fault' "$tr" && [ "$rc" -eq 3 ]; then
-            printf '%-28s %s\n' "$name" "(simulated fault, as the trace expects: $(head -1 "$OUT/$name.err" | cut -c1-70))"
+            printf '%-34s %s\n' "$name" "(simulated fault, as the trace expects: $(head -1 "$OUT/$name.err" | cut -c1-70))"
         else
-            printf '%-28s %s\n' "$name" "FAILED (exit $rc): $(head -1 "$OUT/$name.err")"
+            printf '%-34s %s\n' "$name" "FAILED (exit $rc): $(head -1 "$OUT/$name.err")"
             status=1
         fi
         continue
     fi
     cyc=$(num cycles "$st")
     alg=$(meta alg "$tr"); thr=$(meta threshold "$tr"); lb=$(meta lb "$tr")
+    [ "$lb" = static-preprocess ] && lb=preproc
     vs=-
     native=${tr%.trace}.native.png
     if [ ${#img[@]} -gt 0 ] && [ -f "$native" ]; then
@@ -57,7 +58,7 @@ for tr in "${traces[@]}"; do
             status=1
         fi
     fi
-    printf '%-28s %6s %-4s %4s %-7s %10.3f %8.2f %6.3f %6s %6s %6s %6s %8s %7.2f %s\n' \
+    printf '%-34s %6s %-4s %4s %-8s %10.3f %8.2f %6.3f %6s %6s %6s %6s %8s %7.2f %s\n' \
         "$name" "$(num pes "$st")" "${alg:--}" "${thr:--}" "${lb:--}" "$(num ms "$st")" \
         "$(num mvoxels_per_s "$st")" "$(num simd_efficiency "$st")" \
         "$(share pps "$st" "$cyc")" "$(share warp "$st" "$cyc")" "$(share composite "$st" "$cyc")" \
