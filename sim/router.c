@@ -108,15 +108,24 @@ static int check_targets(const mp2_net *n, const uint32_t *t, const uint8_t *act
     return 0;
 }
 
+/* Check the target PEs of a register send or fetch and snapshot the two source columns into
+ * tmp (targets) and tmp2 (values): the destination column may be either of them. */
+static int prepare(mp2_net *n, const uint32_t *target, const uint32_t *values,
+                   const uint8_t *active, uint32_t *bad_pe)
+{
+    if (check_targets(n, target, active, bad_pe) != 0)
+        return -1;
+    memcpy(n->tmp, target, (size_t)n->m->pes * sizeof *target);
+    memcpy(n->tmp2, values, (size_t)n->m->pes * sizeof *values);
+    return 0;
+}
+
 int rtr_send(mp2_net *n, uint32_t *dstreg, const uint32_t *dest, const uint32_t *val,
              const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, mp2_netstats *st)
 {
     const mp2_machine *m = n->m;
-    if (check_targets(n, dest, active, bad_pe) != 0)
+    if (prepare(n, dest, val, active, bad_pe) != 0)
         return -1;
-    /* Snapshot: dstreg may be the same column as dest or val. */
-    memcpy(n->tmp, dest, (size_t)m->pes * sizeof *dest);
-    memcpy(n->tmp2, val, (size_t)m->pes * sizeof *val);
     if (++n->epoch == 0) {
         memset(n->mark, 0, (size_t)m->pes * sizeof *n->mark);
         n->epoch = 1;
@@ -144,10 +153,8 @@ int rtr_fetch(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint32_t *sr
               const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, mp2_netstats *st)
 {
     const mp2_machine *m = n->m;
-    if (check_targets(n, src, active, bad_pe) != 0)
+    if (prepare(n, src, srcreg, active, bad_pe) != 0)
         return -1;
-    memcpy(n->tmp, src, (size_t)m->pes * sizeof *src);
-    memcpy(n->tmp2, srcreg, (size_t)m->pes * sizeof *srcreg);
     uint32_t words = 0;
     for (uint32_t p = 0; p < m->pes; p++)
         if (active[p]) {

@@ -4,16 +4,7 @@
 # alignment must use the stages, the resampling stage must carry most of the difference, a
 # run diffed with itself must pair every line with no delta, and the output is deterministic.
 set -u
-BIN=${BIN:-bin}
-pass=0
-fail=0
-check() { # name, then a command that must succeed
-    local name=$1
-    shift
-    if "$@"; then pass=$((pass + 1)); else fail=$((fail + 1)); echo "FAIL: $name"; fi
-}
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
+. "$(dirname "$0")/lib_e2e.sh"
 
 for alg in wt wz; do
     "$BIN/pwarp" --volume phantom:head --size 16 --alg $alg --pes 1024 --view 30,20,10 \
@@ -54,5 +45,4 @@ check "missing trace noted" \
     grep -q "^note: B's trace is not used (.*wz.trace: cannot open" "$tmp/d4"
 check "missing trace warned once" test "$(wc -l <"$tmp/e4")" -eq 1
 
-echo "e2e_diff: $pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+finish e2e_diff

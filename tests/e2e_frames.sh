@@ -2,16 +2,7 @@
 # The committed frame traces: regenerating them gives byte-identical files, and the simulator
 # renders each to pwarp's native image within one grey level with no router collisions.
 set -u
-BIN=${BIN:-bin}
-pass=0
-fail=0
-check() {
-    local name=$1
-    shift
-    if "$@"; then pass=$((pass + 1)); else fail=$((fail + 1)); echo "FAIL: $name"; fi
-}
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
+. "$(dirname "$0")/lib_e2e.sh"
 
 BIN=$BIN bash tools/gen-frames.sh "$tmp/frames" 2>"$tmp/gen.log"
 check "gen-frames runs" test $? -eq 0
@@ -29,5 +20,4 @@ for tr in traces/frames/*.trace; do
         "$BIN/tinspect" imgdiff "$tmp/$name.png" "traces/frames/$name.native.png" >/dev/null
     check "$name has no router collisions" grep -q '"router_collisions": 0[,}]' "$tmp/$name.json"
 done
-echo "e2e_frames: $pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+finish e2e_frames

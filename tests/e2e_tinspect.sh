@@ -1,16 +1,7 @@
 #!/usr/bin/env bash
 # End-to-end checks of bin/tinspect on the committed example trace, and --help on every binary.
 set -u
-BIN=${BIN:-bin}
-pass=0
-fail=0
-check() { # name, then a command that must succeed
-    local name=$1
-    shift
-    if "$@"; then pass=$((pass + 1)); else fail=$((fail + 1)); echo "FAIL: $name"; fi
-}
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
+. "$(dirname "$0")/lib_e2e.sh"
 
 "$BIN/tinspect" disasm traces/example.trace >"$tmp/dis" 2>&1
 check "disasm exit 0" test $? -eq 0
@@ -60,5 +51,4 @@ check "summary with another trace's profile exits 2" test $? -eq 2
 "$BIN/tinspect" summary --json traces/example.trace >"$tmp/json2"
 check "summary deterministic" cmp -s "$tmp/json" "$tmp/json2"
 
-echo "e2e_tinspect: $pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+finish e2e_tinspect
