@@ -93,10 +93,7 @@ int main(int argc, char **argv)
     int status = MP2_EXIT_INPUT;
     mp2_machine m;
     mp2_program prog;
-    mp2_pmem_image img;
     mp2_sim sim;
-    int have_img = 0;
-    memset(&img, 0, sizeof img);
     memset(&sim, 0, sizeof sim);
     if (trace_load(&prog, trace_path) != 0)
         return MP2_EXIT_INPUT; /* nothing to free: a failed load cleans up after itself */
@@ -112,18 +109,11 @@ int main(int argc, char **argv)
     }
     if (sim_check_program(&m, &prog) != 0)
         goto out;
-    if (prog.pmem.present) {
-        if (trace_load_pmem(&prog, &img) != 0)
-            goto out;
-        have_img = 1;
-    }
-    if (sim_init(&sim, &m, &prog, have_img ? &img : NULL, tl_path != NULL) != 0)
+    if (sim_init(&sim, &m, &prog, NULL, tl_path != NULL) != 0)
+        goto out;
+    if (prog.pmem.present && sim_stream_image(&sim) != 0)
         goto out;
     sim.max_cycles = max_cycles;
-    if (have_img) {
-        pmem_free(&img);
-        have_img = 0;
-    }
 
     double t0 = now_seconds();
     int rc = sim_run(&sim);
@@ -160,8 +150,6 @@ int main(int argc, char **argv)
     if (!quiet)
         stats_print_summary(&sim, stdout);
 out:
-    if (have_img)
-        pmem_free(&img);
     sim_free(&sim);
     trace_free(&prog);
     return status;

@@ -75,6 +75,30 @@ int sim_check_program(const mp2_machine *m, const mp2_program *p)
     return 0;
 }
 
+/* Copy one piece of a streamed image into PE memory (offset into the PE-major image). */
+static void image_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
+{
+    mp2_sim *s = ctx;
+    const uint32_t bytes = s->prog->pmem.bytes;
+    while (n > 0) {
+        size_t pe = off / bytes, a = off % bytes, k = bytes - a < n ? bytes - a : n;
+        memcpy(s->pe.pmem + pe * s->pe.stride + a, data, k);
+        off += k;
+        data += k;
+        n -= k;
+    }
+}
+
+int sim_stream_image(mp2_sim *s)
+{
+    const mp2_program *p = s->prog;
+    MP2_ASSERT(p->pmem.present && p->pmem.pes == s->pe.pes && p->pmem.bytes <= s->pe.cap);
+    if (trace_stream_pmem(p, image_sink, s) != 0)
+        return -1;
+    s->st.pmem_image_bytes = p->pmem.bytes;
+    return 0;
+}
+
 int sim_init(mp2_sim *s, const mp2_machine *m, const mp2_program *p, const mp2_pmem_image *img,
              int timeline)
 {
@@ -97,6 +121,8 @@ int sim_init(mp2_sim *s, const mp2_machine *m, const mp2_program *p, const mp2_p
     uint32_t cap = p->machine_pmem;
     if (img && img->bytes > cap)
         cap = img->bytes;
+    if (!img && p->pmem.present && p->pmem.bytes > cap)
+        cap = p->pmem.bytes; /* streamed in by sim_stream_image */
     pe_init(&s->pe, m, cap);
     if (img) {
         pe_load_image(&s->pe, img->data, img->pes, img->bytes);

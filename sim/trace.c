@@ -999,6 +999,129 @@ out_free:
     return rc;
 }
 
+/* Stream the payload of an image file held in memory into sink, chunk by chunk, checking
+ * the header, the length and the CRC; *crc_mem gets the CRC-32 of the memory part. */
+static int pmem_stream(const uint8_t *file, size_t n, const char *path, pmem_sink sink,
+                       void *ctx, uint32_t *pes_out, uint32_t *bytes_out, uint32_t *crc_mem)
+{
+    if (n < MP2_PMEM_HEADER)
+        return mp2_error("%s: truncated header (%zu bytes, a .pmem header is %d)", path, n,
+                         MP2_PMEM_HEADER);
+    if (memcmp(file, pmem_magic, sizeof pmem_magic) != 0)
+        return mp2_error("%s: not a .pmem file (bad magic)", path);
+    uint32_t version = rd32(file + 8), pes = rd32(file + 12), bytes = rd32(file + 16);
+    uint32_t flags = rd32(file + 20);
+    uint64_t stored = (uint64_t)rd32(file + 24) | (uint64_t)rd32(file + 28) << 32;
+    uint32_t crc = rd32(file + 32);
+    if (mp2_crc32(file, 36) != rd32(file + 36))
+        return mp2_error("%s: corrupt header (header checksum mismatch)", path);
+    if (version != MP2_PMEM_VERSION)
+        return mp2_error("%s: unsupported .pmem version %u (this reads version %d)", path,
+                         version, MP2_PMEM_VERSION);
+    if (flags & ~(uint32_t)(MP2_PMEM_F_ZLIB | MP2_PMEM_F_REGS))
+        return mp2_error("%s: unknown flags 0x%x", path, flags);
+    if (pes == 0 || bytes == 0 || (uint64_t)pes * bytes > MAX_PMEM_TOTAL)
+        return mp2_error("%s: impossible size: %u PEs x %u bytes", path, pes, bytes);
+    size_t mem = (size_t)pes * bytes;
+    size_t want = mem + ((flags & MP2_PMEM_F_REGS) ? regs_bytes(pes) : 0);
+    if (stored > n - MP2_PMEM_HEADER)
+        return mp2_error("%s: truncated: header says %llu payload bytes, file has %zu", path,
+                         (unsigned long long)stored, n - MP2_PMEM_HEADER);
+    if (stored < n - MP2_PMEM_HEADER)
+        return mp2_error("%s: %zu bytes of trailing garbage after the payload", path,
+                         n - MP2_PMEM_HEADER - (size_t)stored);
+    const uint8_t *payload = file + MP2_PMEM_HEADER;
+    uLong c_all = crc32(0L, Z_NULL, 0), c_mem = c_all;
+    size_t done = 0;
+    /* hand a piece of the payload to the sink (memory part only) and fold it into the CRCs */
+#define FEED(buf, len)                                                                        \
+    do {                                                                                      \
+        size_t len_ = (len);                                                                  \
+        c_all = crc32(c_all, (buf), (uInt)len_);                                              \
+        if (done < mem) {                                                                     \
+            size_t k_ = len_ < mem - done ? len_ : mem - done;                                \
+            c_mem = crc32(c_mem, (buf), (uInt)k_);                                            \
+            sink(ctx, done, (buf), k_);                                                       \
+        }                                                                                     \
+        done += len_;                                                                         \
+    } while (0)
+    if (flags & MP2_PMEM_F_ZLIB) {
+        enum { CHUNK = 1 << 18 };
+        uint8_t *buf = mp2_malloc(CHUNK);
+        z_stream z;
+        memset(&z, 0, sizeof z);
+        int zr = inflateInit(&z);
+        z.next_in = (Bytef *)(uintptr_t)payload;
+        uint64_t left = stored;
+        while (zr == Z_OK) {
+            if (z.avail_in == 0 && left) {
+                uInt take = left > (1u << 30) ? (1u << 30) : (uInt)left;
+                z.avail_in = take;
+                left -= take;
+            }
+            z.next_out = buf;
+            z.avail_out = CHUNK;
+            zr = inflate(&z, Z_NO_FLUSH);
+            size_t got = CHUNK - z.avail_out;
+            if (done + got > want) {
+                zr = Z_DATA_ERROR;
+                break;
+            }
+            if (got)
+                FEED(buf, got);
+            if (zr == Z_BUF_ERROR && z.avail_in == 0 && !left)
+                break;
+        }
+        inflateEnd(&z);
+        free(buf);
+        if (zr != Z_STREAM_END || done != want)
+            return mp2_error("%s: corrupt compressed data (%s)", path,
+                             zr == Z_STREAM_END || zr == Z_BUF_ERROR ? "wrong length"
+                                                                     : zError(zr));
+    } else {
+        if (stored != want)
+            return mp2_error("%s: payload is %llu bytes, %u PEs x %u bytes needs %zu", path,
+                             (unsigned long long)stored, pes, bytes, want);
+        for (size_t at = 0; at < want; at += 1u << 30) {
+            size_t k = want - at < (1u << 30) ? want - at : 1u << 30;
+            FEED(payload + at, k);
+        }
+    }
+#undef FEED
+    if ((uint32_t)c_all != crc)
+        return mp2_error("%s: checksum mismatch: data has CRC-32 0x%08x, header says 0x%08x",
+                         path, (uint32_t)c_all, crc);
+    *pes_out = pes;
+    *bytes_out = bytes;
+    *crc_mem = (uint32_t)c_mem;
+    return 0;
+}
+
+int trace_stream_pmem(const mp2_program *p, pmem_sink sink, void *ctx)
+{
+    if (!p->pmem.present)
+        return mp2_error("%s: no .pmem directive", p->path);
+    char *path = trace_resolve(p, p->pmem.file);
+    uint8_t *file = NULL;
+    size_t n;
+    uint32_t pes = 0, bytes = 0, crc = 0;
+    int rc = mp2_read_file(path, &file, &n);
+    if (rc == 0)
+        rc = pmem_stream(file, n, path, sink, ctx, &pes, &bytes, &crc);
+    if (rc == 0 && pes != p->pmem.pes)
+        rc = mp2_error("%s:%u: .pmem says %u PEs but %s holds %u", p->path, p->pmem.line,
+                       p->pmem.pes, path, pes);
+    else if (rc == 0 && bytes != p->pmem.bytes)
+        rc = mp2_error("%s:%u: .pmem says %u bytes per PE but %s holds %u", p->path,
+                       p->pmem.line, p->pmem.bytes, path, bytes);
+    else if (rc == 0 && crc != p->pmem.crc32)
+        rc = mp2_error("%s:%u: checksum mismatch: %s has CRC-32 0x%08x, .pmem says 0x%08x",
+                       p->path, p->pmem.line, path, crc, p->pmem.crc32);
+    free(file);
+    free(path);
+    return rc;
+}
+
 char *trace_resolve(const mp2_program *p, const char *file)
 {
     const char *slash = strrchr(p->path, '/');

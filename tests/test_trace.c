@@ -389,6 +389,26 @@ static const bad_pmem bad_pmems[] = {
     {MUT_ZLIB, 1, "corrupt compressed data"},
 };
 
+static void count_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
+{
+    (void)off;
+    (void)data;
+    *(size_t *)ctx += n;
+}
+
+typedef struct copy_ctx {
+    uint8_t *buf;
+    size_t at;
+} copy_ctx;
+
+static void copy_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
+{
+    copy_ctx *c = ctx;
+    assert_int_equal(off, c->at); /* in order, no gaps */
+    memcpy(c->buf + off, data, n);
+    c->at += n;
+}
+
 static void test_bad_pmem(void **state)
 {
     (void)state;
@@ -404,6 +424,46 @@ static void test_bad_pmem(void **state)
         snprintf(want, sizeof want, "tinspect: %s: %s", path, bad_pmems[i].message);
         if (rc != -1 || strncmp(errbuf, want, strlen(want)) != 0)
             fail_msg("pmem case %zu: rc %d\n  got:  %s\n  want: %s", i, rc, errbuf, want);
+        /* The streaming reader (what mp2sim uses) says the same. */
+        char tpath[512], text[512];
+        snprintf(tpath, sizeof tpath, "%s/bad%zu.trace", tmpdir, i);
+        snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=bad%zu.pmem pes=16 bytes=32 crc32=0\n", i);
+        write_text(tpath, text);
+        mp2_program p;
+        assert_int_equal(trace_load(&p, tpath), 0);
+        size_t seen = 0;
+        mp2_capture_errors(errbuf, sizeof errbuf);
+        rc = trace_stream_pmem(&p, count_sink, &seen);
+        mp2_capture_errors(NULL, 0);
+        trace_free(&p);
+        if (rc != -1 || strncmp(errbuf, want, strlen(want)) != 0)
+            fail_msg("streamed pmem case %zu: rc %d\n  got:  %s\n  want: %s", i, rc, errbuf, want);
+    }
+}
+
+/* Streaming a good image delivers every byte once, in order, and checks the directive. */
+static void test_pmem_stream(void **state)
+{
+    (void)state;
+    for (int z = 0; z < 2; z++) {
+        char ppath[512], tpath[512], text[512];
+        mp2_pmem_image a;
+        make_image(&a, 4096, 300, 0); /* 1.2 MB: several inflate chunks */
+        snprintf(ppath, sizeof ppath, "%s/s%d.pmem", tmpdir, z);
+        assert_int_equal(pmem_write(ppath, &a, z), 0);
+        snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=s%d.pmem pes=4096 bytes=300 crc32=0x%08x\n",
+                 z, pmem_crc(&a));
+        snprintf(tpath, sizeof tpath, "%s/s%d.trace", tmpdir, z);
+        write_text(tpath, text);
+        mp2_program p;
+        assert_int_equal(trace_load(&p, tpath), 0);
+        copy_ctx c = {mp2_calloc(4096 * 300, 1), 0};
+        assert_int_equal(trace_stream_pmem(&p, copy_sink, &c), 0);
+        assert_int_equal(c.at, 4096 * 300);
+        assert_memory_equal(c.buf, a.data, 4096 * 300);
+        trace_free(&p);
+        free(c.buf);
+        pmem_free(&a);
     }
 }
 
@@ -517,6 +577,7 @@ int main(void)
         cmocka_unit_test(test_bad_traces),
         cmocka_unit_test(test_pmem_round_trip),
         cmocka_unit_test(test_bad_pmem),
+        cmocka_unit_test(test_pmem_stream),
         cmocka_unit_test(test_pmem_directive_mismatch),
         cmocka_unit_test(test_mutations_never_crash),
     };

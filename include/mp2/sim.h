@@ -73,6 +73,10 @@ typedef struct mp2_sim {
  * bad input). */
 int sim_init(mp2_sim *s, const mp2_machine *m, const mp2_program *p, const mp2_pmem_image *img,
              int timeline);
+/* After sim_init with img NULL: read the trace's .pmem image straight into PE memory, with
+ * the checks of trace_load_pmem (used by bin/mp2sim: no second copy of a large image).
+ * 0 or -1 after one error line. */
+int sim_stream_image(mp2_sim *s);
 /* Check a program against a machine (register numbers, branch targets, region names,
  * .machine and .output requirements).  0 or -1 with a message (bad input). */
 int sim_check_program(const mp2_machine *m, const mp2_program *p);

@@ -131,6 +131,11 @@ int trace_save(const mp2_program *p, const char *path);
  * check it against the directive's PE count, size and CRC.  0 or -1. */
 int trace_load_pmem(const mp2_program *p, mp2_pmem_image *img);
 int pmem_read(const char *path, mp2_pmem_image *img);
+/* The same checks as trace_load_pmem, without holding the image: the memory part of the
+ * payload is handed to sink in pieces (offset into the PE-major memory, bytes, length), as it
+ * is decompressed.  On an error the sink may have seen part of the data.  0 or -1. */
+typedef void (*pmem_sink)(void *ctx, size_t offset, const uint8_t *data, size_t n);
+int trace_stream_pmem(const mp2_program *p, pmem_sink sink, void *ctx);
 /* Parse an image held in memory (path is used in messages only). */
 int pmem_parse(const uint8_t *file, size_t n, const char *path, mp2_pmem_image *img);
 /* Write an image atomically; compress selects zlib.  Registers are written if img->regs. */
