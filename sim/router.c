@@ -29,49 +29,53 @@ static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *
 {
     const mp2_machine *m = n->m;
     uint32_t nports = m->pes / (m->cluster_x * m->cluster_y);
-    uint32_t pending = 0;
-    /* Bucket requests by source port in PE order (counting sort). */
+    /* Bucket the requests by source port in PE order (counting sort); a request is kept as
+     * its destination port, which is all arbitration needs. */
     memset(n->qlen, 0, nports * sizeof *n->qlen);
     for (uint32_t p = 0; p < m->pes; p++)
         if (active[p])
             n->qlen[port_of(m, p)]++;
-    uint32_t at = 0;
+    uint32_t pending = 0;
     for (uint32_t q = 0; q < nports; q++) {
-        n->qhead[q] = at;
-        at += n->qlen[q];
-    }
-    pending = at;
-    for (uint32_t q = 0; q < nports; q++)
+        n->qhead[q] = pending;
+        pending += n->qlen[q];
         n->qlen[q] = 0;
+    }
     for (uint32_t p = 0; p < m->pes; p++)
         if (active[p]) {
             uint32_t q = port_of(m, p);
-            n->queue[n->qhead[q] + n->qlen[q]++] = p;
+            n->queue[n->qhead[q] + n->qlen[q]++] = port_of(m, target[p]);
         }
+    /* The source ports that still have requests, in port order. */
+    uint32_t *live = n->tmp2, nlive = 0;
+    for (uint32_t q = 0; q < nports; q++)
+        if (n->qlen[q])
+            live[nlive++] = q;
     memset(n->port_busy, 0, nports * sizeof *n->port_busy);
     uint64_t rounds = 0;
     while (pending > 0) {
         rounds++;
-        uint32_t tag = (uint32_t)rounds;
-        for (uint32_t q = 0; q < nports; q++) {
-            uint32_t len = n->qlen[q];
-            if (len == 0)
-                continue;
+        uint32_t tag = (uint32_t)rounds, kept = 0;
+        for (uint32_t i = 0; i < nlive; i++) {
+            uint32_t q = live[i], len = n->qlen[q];
             uint32_t *req = n->queue + n->qhead[q];
             /* The port connects its oldest request whose destination port is still free in
              * this round; if the oldest one is blocked, that is a conflict. */
             uint32_t k = 0;
-            while (k < len && n->port_busy[port_of(m, target[req[k]])] == tag)
+            while (k < len && n->port_busy[req[k]] == tag)
                 k++;
             if (k > 0 && st)
                 st->router_conflicts++;
-            if (k == len)
-                continue;
-            n->port_busy[port_of(m, target[req[k]])] = tag;
-            memmove(req + k, req + k + 1, (len - k - 1) * sizeof *req);
-            n->qlen[q]--;
-            pending--;
+            if (k < len) {
+                n->port_busy[req[k]] = tag;
+                memmove(req + k, req + k + 1, (len - k - 1) * sizeof *req);
+                n->qlen[q] = --len;
+                pending--;
+            }
+            if (len)
+                live[kept++] = q;
         }
+        nlive = kept;
     }
     return rounds;
 }
