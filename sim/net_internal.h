@@ -13,7 +13,8 @@ struct mp2_net {
     uint32_t epoch;
     uint32_t *queue;      /* router: pending requests grouped by source port */
     uint32_t *qhead, *qlen;  /* per source port: first index into queue, pending count */
-    uint32_t *port_busy;  /* router: round in which a destination port was last claimed */
+    uint32_t *port_busy;
+    uint32_t *port;       /* router port (cluster) of every PE, computed once */  /* router: round in which a destination port was last claimed */
     uint64_t *hkey;       /* router stores: open-addressing set of (PE, address) written */
     uint32_t *htag;       /* epoch of each slot */
     uint32_t hsize;       /* slots, a power of two >= 2 pes */

@@ -392,14 +392,6 @@ int pe_op_ftoi(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
 
 /* ---- PE memory ---- */
 
-/* Load `width` bytes at a (little-endian, zero-extended). */
-static inline uint32_t mem_get(const uint8_t *q, unsigned width)
-{
-    uint32_t v = 0;
-    memcpy(&v, q, width);
-    return v;
-}
-
 static int mem_fault(mp2_sim *s, uint32_t p, uint32_t addr, unsigned width)
 {
     return sim_fault(s, "PE %u: %u-byte access at address %u is outside PE memory (%u bytes)",
@@ -428,17 +420,33 @@ static int direct(mp2_sim *s, const mp2_insn *in, unsigned width, int store)
     pe_ensure(pe, top);
     uint32_t *R = pe_col(pe, in->a[0]);
     uint8_t *mem = pe->pmem + addr;
-    for (uint32_t p = 0; p < P; p++) {
-        if (!pe->mask[p])
-            continue;
-        uint8_t *q = mem + (size_t)p * pe->stride;
-        if (store)
-            memcpy(q, &R[p], width);
-        else
-            R[p] = mem_get(q, width);
-        if (pe->hw[p] < top)
-            pe->hw[p] = top;
+    const size_t S = pe->stride;
+    const uint32_t *M = pe->mask;
+    uint32_t *hw = pe->hw;
+    /* One loop per width and direction: each access is a single load or store. */
+#define DIR_LOOP(BODY)                                                                        \
+    for (uint32_t p = 0; p < P; p++) {                                                        \
+        if (!M[p])                                                                            \
+            continue;                                                                         \
+        uint8_t *q = mem + (size_t)p * S;                                                     \
+        BODY;                                                                                 \
+        if (hw[p] < top)                                                                      \
+            hw[p] = top;                                                                      \
     }
+    if (store) {
+        switch (width) {
+        case 1: DIR_LOOP(*q = (uint8_t)R[p]) break;
+        case 2: DIR_LOOP(uint16_t v = (uint16_t)R[p]; memcpy(q, &v, 2)) break;
+        default: DIR_LOOP(memcpy(q, &R[p], 4)) break;
+        }
+    } else {
+        switch (width) {
+        case 1: DIR_LOOP(R[p] = *q) break;
+        case 2: DIR_LOOP(uint16_t v; memcpy(&v, q, 2); R[p] = v) break;
+        default: DIR_LOOP(memcpy(&R[p], q, 4)) break;
+        }
+    }
+#undef DIR_LOOP
     return 0;
 }
 

@@ -17,12 +17,6 @@
 #include "mp2/util.h"
 #include "net_internal.h"
 
-static uint32_t port_of(const mp2_machine *m, uint32_t pe)
-{
-    uint32_t x = pe % m->nxproc, y = pe / m->nxproc;
-    return (y / m->cluster_y) * (m->nxproc / m->cluster_x) + x / m->cluster_x;
-}
-
 /* Route one request per active PE to the port holding target[p]; returns the rounds. */
 static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *active,
                              mp2_netstats *st)
@@ -34,7 +28,7 @@ static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *
     memset(n->qlen, 0, nports * sizeof *n->qlen);
     for (uint32_t p = 0; p < m->pes; p++)
         if (active[p])
-            n->qlen[port_of(m, p)]++;
+            n->qlen[n->port[p]]++;
     uint32_t pending = 0;
     for (uint32_t q = 0; q < nports; q++) {
         n->qhead[q] = pending;
@@ -43,8 +37,8 @@ static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *
     }
     for (uint32_t p = 0; p < m->pes; p++)
         if (active[p]) {
-            uint32_t q = port_of(m, p);
-            n->queue[n->qhead[q] + n->qlen[q]++] = port_of(m, target[p]);
+            uint32_t q = n->port[p];
+            n->queue[n->qhead[q] + n->qlen[q]++] = n->port[target[p]];
         }
     /* The source ports that still have requests, in port order. */
     uint32_t *live = n->tmp2, nlive = 0;

@@ -30,6 +30,11 @@ mp2_net *net_new(const mp2_machine *m)
     n->qhead = mp2_calloc(ports, sizeof *n->qhead);
     n->qlen = mp2_calloc(ports, sizeof *n->qlen);
     n->port_busy = mp2_calloc(ports, sizeof *n->port_busy);
+    n->port = mp2_malloc(m->pes * sizeof *n->port);
+    for (uint32_t p = 0; p < m->pes; p++) {
+        uint32_t x = p % m->nxproc, y = p / m->nxproc;
+        n->port[p] = (y / m->cluster_y) * (m->nxproc / m->cluster_x) + x / m->cluster_x;
+    }
     n->hsize = 1;
     while (n->hsize < 2 * m->pes)
         n->hsize <<= 1;
@@ -51,6 +56,7 @@ void net_free(mp2_net *n)
     free(n->qhead);
     free(n->qlen);
     free(n->port_busy);
+    free(n->port);
     free(n->hkey);
     free(n->htag);
     free(n->fbuf);
