@@ -1040,7 +1040,8 @@ static int pmem_stream(const uint8_t *file, size_t n, const char *path, pmem_sin
         c_all = crc32(c_all, (buf), (uInt)len_);                                              \
         if (done < mem) {                                                                     \
             size_t k_ = len_ < mem - done ? len_ : mem - done;                                \
-            c_mem = crc32(c_mem, (buf), (uInt)k_);                                            \
+            if (want != mem) /* registers follow: the memory part has its own CRC */           \
+                c_mem = crc32(c_mem, (buf), (uInt)k_);                                        \
             sink(ctx, done, (buf), k_);                                                       \
         }                                                                                     \
         done += len_;                                                                         \
@@ -1093,7 +1094,7 @@ static int pmem_stream(const uint8_t *file, size_t n, const char *path, pmem_sin
                          path, (uint32_t)c_all, crc);
     *pes_out = pes;
     *bytes_out = bytes;
-    *crc_mem = (uint32_t)c_mem;
+    *crc_mem = want == mem ? (uint32_t)c_all : (uint32_t)c_mem;
     return 0;
 }
 

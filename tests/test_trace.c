@@ -445,12 +445,14 @@ static void test_bad_pmem(void **state)
 static void test_pmem_stream(void **state)
 {
     (void)state;
-    for (int z = 0; z < 2; z++) {
+    for (int z = 0; z < 4; z++) {
         char ppath[512], tpath[512], text[512];
         mp2_pmem_image a;
-        make_image(&a, 4096, 300, 0); /* 1.2 MB: several inflate chunks */
+        /* 1.2 MB: several inflate chunks; z >= 2: a dump file with registers after the
+         * memory, of which only the memory is delivered (and checked against .pmem) */
+        make_image(&a, 4096, 300, z >= 2);
         snprintf(ppath, sizeof ppath, "%s/s%d.pmem", tmpdir, z);
-        assert_int_equal(pmem_write(ppath, &a, z), 0);
+        assert_int_equal(pmem_write(ppath, &a, z & 1), 0);
         snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=s%d.pmem pes=4096 bytes=300 crc32=0x%08x\n",
                  z, pmem_crc(&a));
         snprintf(tpath, sizeof tpath, "%s/s%d.trace", tmpdir, z);
