@@ -21,8 +21,8 @@ frame() {
     shift 2
     local p="$OUT/$name"
     if [ ! -f "$p.trace" ] && [ ! -f "$p.fail" ]; then
-        "$BIN/pwarp" --volume mrbrain --pes "$pes" --view "$VIEW" "$@" -o "$p" >"$p.log" 2>&1 ||
-            { tail -1 "$p.log" >"$p.fail"; return; }
+        "$BIN/pwarp" --volume mrbrain --pes "$pes" --view "$VIEW" "$@" -o "$p" >"$p.log" 2>"$p.err" ||
+            { tail -1 "$p.err" | sed 's/^pwarp: //' >"$p.fail"; return; }
     fi
     [ -f "$p.fail" ] && return
     local tag=16k
@@ -106,7 +106,8 @@ for pes in 16384 4096; do
                 frame "oct_${alg}_${n}_${k}_t$t" $pes --alg $alg --size $n --threshold $t --lb static
                 pv=${P3[${i}${n}_${k}_$t]:--}
                 if [ -f "$OUT/oct_${alg}_${n}_${k}_t$t.fail" ]; then
-                    row="$row $pv / $(cut -c1-60 "$OUT/oct_${alg}_${n}_${k}_t$t.fail") |"
+                    why=$(sed -E 's/.*needs ([0-9]+) bytes of PE memory per PE but the machine has ([0-9]+).*/does not fit: needs \1 of \2 bytes per PE/' "$OUT/oct_${alg}_${n}_${k}_t$t.fail" | cut -c1-70)
+                    row="$row $pv / $why |"
                 else
                     row="$row $pv / $(ms oct_${alg}_${n}_${k}_t$t spec) / $(ms oct_${alg}_${n}_${k}_t$t cal) |"
                 fi
