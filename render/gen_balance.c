@@ -431,37 +431,18 @@ int gen_balance(gen_ctx *g, const char *prefix, gen_report *rep)
             for (uint32_t k = 0; k < n; k++)
                 gen_put_record(m + b.a_nodes + k * NR_BYTES, &g->os.node[g->os.first[pe] + k]);
         }
-        const char *slash = strrchr(ppath, '/');
-        p.machine_pes = l->pes;
-        p.machine_pmem = e.pmem_top;
-        p.machine_line = 1;
-        p.pmem.present = 1;
-        p.pmem.file = mp2_strdup(slash ? slash + 1 : ppath);
-        p.pmem.pes = l->pes;
-        p.pmem.bytes = e.pmem_top;
-        p.pmem.crc32 = pmem_crc(&img);
-        char buf[64];
         trace_add_meta(&p, "volume", g->vol->spec);
-        snprintf(buf, sizeof buf, "%u", l->n);
-        trace_add_meta(&p, "size", buf);
+        gen_meta_num(&p, "size", l->n);
         trace_add_meta(&p, "alg", warp_alg_name(g->o->alg));
-        snprintf(buf, sizeof buf, "%d", g->o->threshold);
-        trace_add_meta(&p, "threshold", buf);
+        gen_meta_num(&p, "threshold", g->o->threshold);
         trace_add_meta(&p, "lb", "static-preprocess");
-        snprintf(buf, sizeof buf, "%u", l->pes);
-        trace_add_meta(&p, "pes", buf);
-        snprintf(buf, sizeof buf, "%u", b.a_cnt);
-        trace_add_meta(&p, "count_addr", buf);
-        snprintf(buf, sizeof buf, "%u", b.a_iter);
-        trace_add_meta(&p, "iterations_addr", buf);
-        snprintf(buf, sizeof buf, "%u", b.a_nodes);
-        trace_add_meta(&p, "nodes_addr", buf);
-        snprintf(buf, sizeof buf, "%u", g->plan.iterations);
-        trace_add_meta(&p, "host_iterations", buf);
+        gen_meta_num(&p, "pes", l->pes);
+        gen_meta_num(&p, "count_addr", b.a_cnt);
+        gen_meta_num(&p, "iterations_addr", b.a_iter);
+        gen_meta_num(&p, "nodes_addr", b.a_nodes);
+        gen_meta_num(&p, "host_iterations", g->plan.iterations);
         p.output = (mp2_output){1, l->gx, l->gy, b.a_img, PIX_U8, 1, 1, 0, 1, 1};
-        rc = pmem_write(ppath, &img, 1);
-        if (rc == 0)
-            rc = trace_save(&p, tpath);
+        rc = gen_save(&p, &img, tpath, ppath);
         if (rc == 0) {
             /* the host plan's load map, what the trace's .output must reproduce */
             uint8_t *map = mp2_malloc(l->pes);

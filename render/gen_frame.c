@@ -769,6 +769,30 @@ static void free_ctx(gen_ctx *g)
     free(g->mq);
 }
 
+void gen_meta_num(mp2_program *p, const char *key, long long v)
+{
+    char buf[32];
+    snprintf(buf, sizeof buf, "%lld", v);
+    trace_add_meta(p, key, buf);
+}
+
+int gen_save(mp2_program *p, const mp2_pmem_image *img, const char *tpath, const char *ppath)
+{
+    const char *base = strrchr(ppath, '/');
+    p->machine_pes = img->pes;
+    p->machine_pmem = img->bytes;
+    p->machine_line = 1;
+    p->pmem.present = 1;
+    p->pmem.file = mp2_strdup(base ? base + 1 : ppath);
+    p->pmem.pes = img->pes;
+    p->pmem.bytes = img->bytes;
+    p->pmem.crc32 = pmem_crc(img);
+    int rc = pmem_write(ppath, img, 1);
+    if (rc == 0)
+        rc = trace_save(p, tpath);
+    return rc;
+}
+
 int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t *l,
               const gen_opts *o, const char *prefix, gen_report *rep)
 {
@@ -823,47 +847,28 @@ int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t 
             if (g.oct)
                 gen_oct_fill(&g, pe, img.data + (size_t)pe * e.pmem_top);
         }
-        const char *base = strrchr(ppath, '/');
-        p.machine_pes = l->pes;
-        p.machine_pmem = e.pmem_top;
-        p.machine_line = 1;
-        p.pmem.present = 1;
-        p.pmem.file = mp2_strdup(base ? base + 1 : ppath);
-        p.pmem.pes = l->pes;
-        p.pmem.bytes = e.pmem_top;
-        p.pmem.crc32 = pmem_crc(&img);
         p.output = (mp2_output){1, l->n, l->n, g.a_fb, PIX_U8, l->bs[0], l->bs[1], 0, l->zx,
                                 l->zy};
         char buf[64];
         trace_add_meta(&p, "volume", vol->spec);
-        snprintf(buf, sizeof buf, "%u", l->n);
-        trace_add_meta(&p, "size", buf);
+        gen_meta_num(&p, "size", l->n);
         trace_add_meta(&p, "alg", warp_alg_name(o->alg));
-        snprintf(buf, sizeof buf, "%d", o->threshold);
-        trace_add_meta(&p, "threshold", buf);
+        gen_meta_num(&p, "threshold", o->threshold);
         trace_add_meta(&p, "lb", o->lb == 2 ? "dynamic" : o->lb == 1 ? "static" : "none");
         trace_add_meta(&p, "precomposite", o->precomposite ? "1" : "0");
         snprintf(buf, sizeof buf, "%g,%g,%g", vw->angle[0], vw->angle[1], vw->angle[2]);
         trace_add_meta(&p, "view", buf);
         snprintf(buf, sizeof buf, "%g,%g,%g", tf->t0, tf->t1, tf->amax);
         trace_add_meta(&p, "tf", buf);
-        snprintf(buf, sizeof buf, "%u", l->pes);
-        trace_add_meta(&p, "pes", buf);
-        snprintf(buf, sizeof buf, "%d", g.G);
-        trace_add_meta(&p, "ghost", buf);
-        snprintf(buf, sizeof buf, "%u", g.a_scra);
-        trace_add_meta(&p, "screen_alpha_addr", buf);
-        snprintf(buf, sizeof buf, "%u", g.a_scrc);
-        trace_add_meta(&p, "screen_color_addr", buf);
+        gen_meta_num(&p, "pes", l->pes);
+        gen_meta_num(&p, "ghost", g.G);
+        gen_meta_num(&p, "screen_alpha_addr", g.a_scra);
+        gen_meta_num(&p, "screen_color_addr", g.a_scrc);
         if (g.oct) {
-            snprintf(buf, sizeof buf, "%u", g.a_ocon + OC_NN);
-            trace_add_meta(&p, "count_addr", buf);
-            snprintf(buf, sizeof buf, "%u", g.a_nodes);
-            trace_add_meta(&p, "nodes_addr", buf);
+            gen_meta_num(&p, "count_addr", g.a_ocon + OC_NN);
+            gen_meta_num(&p, "nodes_addr", g.a_nodes);
         }
-        rc = pmem_write(ppath, &img, 1);
-        if (rc == 0)
-            rc = trace_save(&p, tpath);
+        rc = gen_save(&p, &img, tpath, ppath);
         pmem_free(&img);
         if (rc == 0 && g.oct && o->lb == 1)
             rc = gen_balance(&g, prefix, rep);
