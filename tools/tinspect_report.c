@@ -297,6 +297,33 @@ static char *cat_label(const char *region, const char *label)
     return s;
 }
 
+/* Draw the cycles chart b and, after it, the masked PE-cycles chart of the same categories
+ * (series ser, bar groups bar, colours colour, values m); then free the categories, b's
+ * values v and m. */
+static int cycles_and_masked(FILE *fp, const svg_bars *b, const char *title, const char *ylabel,
+                             size_t nser, const char *const *ser, const int *bar,
+                             const int *colour, double *v, double *m, char **cats)
+{
+    size_t n = b->ncat;
+    int rc = n ? svg_bar_chart(fp, b) : 0;
+    svg_bars mb = *b;
+    mb.title = title;
+    mb.ylabel = ylabel;
+    mb.nser = nser;
+    mb.ser = ser;
+    mb.v = m;
+    mb.bar = bar;
+    mb.colour = colour;
+    if (rc == 0 && n)
+        rc = svg_bar_chart(fp, &mb);
+    for (size_t i = 0; i < n; i++)
+        free(cats[i]);
+    free(cats);
+    free(v);
+    free(m);
+    return rc;
+}
+
 /* Bars of one run: array time (compute + communication) and ACU cycles per group, and the
  * masked PE-cycles (in cycles of the whole array: masked / PEs). */
 static int single_bars(FILE *fp, const side *sd, int by_stage)
@@ -327,24 +354,11 @@ static int single_bars(FILE *fp, const side *sd, int by_stage)
     b.v = v;
     b.bar = bar;
     b.horizontal = 1;
-    int rc = n ? svg_bar_chart(fp, &b) : 0;
     static const char *const mser[] = {"masked PE-cycles / PEs"};
     static const int mcol[] = {2};
-    svg_bars mb = b;
-    mb.title = by_stage ? "Masked PE-cycles per stage" : "Masked PE-cycles per region";
-    mb.ylabel = "masked PE-cycles / PEs (cycles of the whole array)";
-    mb.nser = 1;
-    mb.ser = mser;
-    mb.v = m;
-    mb.bar = NULL;
-    mb.colour = mcol;
-    if (rc == 0 && n)
-        rc = svg_bar_chart(fp, &mb);
-    for (size_t i = 0; i < n; i++)
-        free(cats[i]);
-    free(cats);
-    free(v);
-    free(m);
+    int rc = cycles_and_masked(fp, &b, by_stage ? "Masked PE-cycles per stage" : "Masked PE-cycles per region",
+                               "masked PE-cycles / PEs (cycles of the whole array)", 1, mser, NULL, mcol,
+                               v, m, cats);
     free(g.v);
     return rc;
 }
@@ -392,24 +406,12 @@ static int paired_bars(FILE *fp, const diff_run *d, int by_stage)
     b.colour = col;
     b.bar_names = bn;
     b.horizontal = 1;
-    int rc = n ? svg_bar_chart(fp, &b) : 0;
     static const char *const mser[] = {"masked PE-cycles / PEs", "masked PE-cycles / PEs"};
     static const int mbar[] = {0, 1}, mcol[] = {2, 2};
-    svg_bars mb = b;
-    mb.title = by_stage ? "Masked PE-cycles per stage, A and B" : "Masked PE-cycles per region, A and B";
-    mb.ylabel = "masked PE-cycles / PEs";
-    mb.nser = 2;
-    mb.ser = mser;
-    mb.v = m;
-    mb.bar = mbar;
-    mb.colour = mcol;
-    if (rc == 0 && n)
-        rc = svg_bar_chart(fp, &mb);
-    for (size_t i = 0; i < n; i++)
-        free(cats[i]);
-    free(cats);
-    free(v);
-    free(m);
+    int rc = cycles_and_masked(fp, &b,
+                               by_stage ? "Masked PE-cycles per stage, A and B"
+                                        : "Masked PE-cycles per region, A and B",
+                               "masked PE-cycles / PEs", 2, mser, mbar, mcol, v, m, cats);
     free(ga.v);
     free(gb.v);
     return rc;
