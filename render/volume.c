@@ -669,15 +669,18 @@ static int load_nifti(const char *path, vol_src *out)
     for (int a = 0; a < 3; a++) dim[a] = hd[a + 1] > VOL_MAX_N ? VOL_MAX_N + 1 : (uint32_t)hd[a + 1];
     if (check_dims(path, dim) != 0) return -1;
 
-    nifti_image *nim = nifti_image_read(path, 1);
+    /* the header first: the data's length is checked against the file before the library
+     * allocates them, so a short file claiming a large volume costs nothing */
+    nifti_image *nim = nifti_image_read(path, 0);
     size_t count = (size_t)dim[0] * dim[1] * dim[2];
-    if (!nim || !nim->data) {
+    long long need = nim ? (long long)nim->iname_offset + (long long)(count * (size_t)bytes) : 0;
+    long long flen = nim && nim->iname ? file_length(nim->iname) : -1;
+    if (!nim || flen < need || nifti_image_load(nim) != 0 || !nim->data) {
         if (nim) nifti_image_free(nim);
         return mp2_error("%s: truncated: the data end before the %zu bytes of a %ux%ux%u volume",
                          path, count * (size_t)bytes, dim[0], dim[1], dim[2]);
     }
-    long long flen = file_length(nim->iname);
-    if (flen > (long long)nim->iname_offset + (long long)(count * (size_t)bytes)) {
+    if (flen > need) {
         nifti_image_free(nim);
         return mp2_error("%s: oversized: data continue past the %ux%ux%u volume", path, dim[0],
                          dim[1], dim[2]);
