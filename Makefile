@@ -42,6 +42,12 @@ TESTS    := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 .PHONY: all test asan clean run traces bench paper data fuzz fuzz-build isadoc
 all: $(PROGS)
 
+# The PE kernels (sim/pe.c): let the vectoriser version loops -O2's "very cheap" model
+# leaves scalar (element-wise integer and IEEE f32 lanes: the results are the same).
+VEC_FLAG := $(shell $(CC) -Werror -fvect-cost-model=cheap -x c -c /dev/null -o /dev/null \
+              2>/dev/null && echo -fvect-cost-model=cheap)
+$(BUILD)/sim/pe.o: CFLAGS += $(VEC_FLAG)
+
 $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) -c -o $@ $<

@@ -136,15 +136,19 @@ void pe_load_image(mp2_pe *pe, const uint8_t *data, uint32_t pes, uint32_t bytes
         memcpy(pe->pmem + (size_t)p * pe->stride, data + (size_t)p * bytes, bytes);
 }
 
-/* m[p] = EXPR for every PE p of [p0, p1), counting the active ones into lx->nact.  Full
- * sub-chunks have a constant trip count so that the loop vectorizes. */
-#define MASK_LOOP(pe, p0, p1, lx, EXPR)                                                       \
+/* m[p] = EXPR for every PE p of [p0, p1), with e = m[p] and x = X[p], counting the active
+ * ones into lx->nact.  Full sub-chunks have a constant trip count and chunk-relative
+ * pointers so that the loop vectorizes. */
+#define MASK_LOOP(pe, p0, p1, lx, X, EXPR)                                                    \
     do {                                                                                      \
         uint32_t *m = (pe)->mask, n_ = 0, q_ = (p0);                                          \
+        const uint32_t *X_ = (X);                                                             \
         for (; q_ + CHUNK <= (p1); q_ += CHUNK) {                                             \
             uint32_t t_[CHUNK], nc = 0;                                                       \
+            const uint32_t *const mc_ = m + q_, *const xc_ = X_ + q_;                         \
             for (uint32_t i = 0; i < CHUNK; i++) {                                            \
-                const uint32_t p = q_ + i;                                                    \
+                const uint32_t e = mc_[i], x = xc_[i];                                        \
+                (void)e, (void)x;                                                             \
                 t_[i] = (EXPR);                                                               \
             }                                                                                 \
             for (uint32_t i = 0; i < CHUNK; i++) {                                            \
@@ -154,6 +158,8 @@ void pe_load_image(mp2_pe *pe, const uint8_t *data, uint32_t pes, uint32_t bytes
             n_ += nc;                                                                         \
         }                                                                                     \
         for (uint32_t p = q_; p < (p1); p++) {                                                \
+            const uint32_t e = m[p], x = X_[p];                                               \
+            (void)e, (void)x;                                                                 \
             const uint32_t v_ = (EXPR);                                                       \
             m[p] = v_;                                                                        \
             n_ += v_ & 1u;                                                                    \
@@ -164,7 +170,7 @@ void pe_load_image(mp2_pe *pe, const uint8_t *data, uint32_t pes, uint32_t bytes
 void pe_update_mask(mp2_pe *pe)
 {
     mp2_lane lx;
-    MASK_LOOP(pe, 0, pe->pes, &lx, m[p]);
+    MASK_LOOP(pe, 0, pe->pes, &lx, pe->mask, e);
     pe->nactive = lx.nact;
     pe->active_stale = 1;
 }
@@ -189,15 +195,18 @@ const uint8_t *pe_active(mp2_pe *pe)
 
 /* dst[i] = active ? t[i] : dst[i] for one full sub-chunk (a constant trip count, so the
  * compiler vectorizes it under -O2's cheap cost model). */
-static inline void blend(uint32_t *dst, const uint32_t *t, const uint32_t *m, int all)
+static inline __attribute__((always_inline)) void blend(uint32_t *restrict dst, const uint32_t *restrict t,
+                         const uint32_t *restrict m, int all)
 {
     if (all) {
         for (uint32_t i = 0; i < CHUNK; i++)
             dst[i] = t[i];
         return;
     }
-    for (uint32_t i = 0; i < CHUNK; i++)
-        dst[i] = (t[i] & m[i]) | (dst[i] & ~m[i]);
+    for (uint32_t i = 0; i < CHUNK; i++) {
+        const uint32_t k = m[i];
+        dst[i] = (t[i] & k) | (dst[i] & ~k);
+    }
 }
 
 static inline float f32(uint32_t u)
@@ -586,21 +595,21 @@ KERNEL(if)
     uint32_t *sv = saved_at(pe, bent->level);
     memcpy(sv + p0, pe->mask + p0, (p1 - p0) * sizeof *sv);
     const uint32_t *A = pe_col(pe, bent->in->a[0]);
-    MASK_LOOP(pe, p0, p1, lx, m[p] & (0u - (uint32_t)(A[p] != 0)));
+    MASK_LOOP(pe, p0, p1, lx, A, e & (0u - (uint32_t)(x != 0)));
     return 0;
 }
 
 KERNEL(else)
 {
     const uint32_t *sv = saved_at(pe, bent->level);
-    MASK_LOOP(pe, p0, p1, lx, sv[p] & ~m[p]);
+    MASK_LOOP(pe, p0, p1, lx, sv, x & ~e);
     return 0;
 }
 
 KERNEL(endif)
 {
     const uint32_t *sv = saved_at(pe, bent->level);
-    MASK_LOOP(pe, p0, p1, lx, sv[p]);
+    MASK_LOOP(pe, p0, p1, lx, sv, x);
     return 0;
 }
 
@@ -616,7 +625,7 @@ KERNEL(all)
 KERNEL(endall)
 {
     const uint32_t *sv = saved_at(pe, bent->level);
-    MASK_LOOP(pe, p0, p1, lx, sv[p]);
+    MASK_LOOP(pe, p0, p1, lx, sv, x);
     return 0;
 }
 
