@@ -32,6 +32,9 @@ struct rtr_arb {
     uint32_t *dlist;            /* destination ports that still have pending requests */
     uint64_t *heap;             /* (source port << 32 | destination port), min first */
     uint32_t *cand;             /* the free destinations of the port being served */
+    uint32_t *tmark, *tcnt;     /* store: per target PE, the epoch it was counted in and its
+                                   senders in this operation */
+    uint32_t tepoch;
 };
 
 void rtr_free_scratch(mp2_net *n)
@@ -51,6 +54,8 @@ void rtr_free_scratch(mp2_net *n)
     free(a->dlist);
     free(a->heap);
     free(a->cand);
+    free(a->tmark);
+    free(a->tcnt);
     free(a);
     n->arb = NULL;
 }
@@ -73,6 +78,8 @@ static struct rtr_arb *arb_get(mp2_net *n, uint32_t nports)
     a->dlist = mp2_calloc(nports, sizeof *a->dlist);
     a->heap = mp2_calloc(nports, sizeof *a->heap);
     a->cand = mp2_calloc(nports, sizeof *a->cand);
+    a->tmark = mp2_calloc(pes, sizeof *a->tmark);
+    a->tcnt = mp2_calloc(pes, sizeof *a->tcnt);
     n->arb = a;
     return a;
 }
@@ -403,6 +410,25 @@ int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uin
         memset(n->htag, 0, n->hsize * sizeof *n->htag);
         n->hepoch = 1;
     }
+    /* Senders per target PE: a target only one sender writes to needs no byte bookkeeping
+     * (bytes of different targets never meet, so the others' order is unchanged). */
+    struct rtr_arb *arb = arb_get(n, m->pes / (m->cluster_x * m->cluster_y));
+    if (++arb->tepoch == 0) {
+        memset(arb->tmark, 0, (size_t)m->pes * sizeof *arb->tmark);
+        arb->tepoch = 1;
+    }
+    const uint32_t ep = arb->tepoch;
+    uint32_t *tmark = arb->tmark, *tcnt = arb->tcnt;
+    for (uint32_t p = 0; p < m->pes; p++) {
+        if (!active[p])
+            continue;
+        uint32_t t = dest[p];
+        if (tmark[t] != ep) {
+            tmark[t] = ep;
+            tcnt[t] = 0;
+        }
+        tcnt[t]++;
+    }
     /* The columns may alias each other: read each sender's three values before any write;
      * the writes go to memory, never to the register columns, so reading as we go is safe. */
     uint32_t words = 0;
@@ -411,14 +437,20 @@ int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uin
             continue;
         uint32_t t = dest[p], a = addr[p] + imm, v = val[p];
         words++;
+        uint8_t bytes[4];
+        memcpy(bytes, &v, sizeof bytes);
+        MP2_ASSERT(width <= sizeof bytes);
+        if (tcnt[t] == 1) {
+            memcpy(pmem + (size_t)t * stride + a, bytes, width);
+            if (hw && hw[t] < a + width)
+                hw[t] = a + width;
+            continue;
+        }
         /* Per byte, the lowest-numbered sender wins (senders go in PE order); a sender that
          * loses any byte to a lower one, at the same address or an overlapping unaligned one,
          * counts one collision and writes only the bytes it won. */
-        uint8_t bytes[4];
-        memcpy(bytes, &v, sizeof bytes);
         int lost = 0;
         uint32_t top = 0; /* one past the highest byte written */
-        MP2_ASSERT(width <= sizeof bytes);
         for (unsigned b = 0; b < width; b++) {
             uint32_t ab = a + b;
             uint8_t *mask = written_bytes(n, t, ab >> 2), bit = (uint8_t)(1u << (ab & 3));
