@@ -35,6 +35,7 @@ struct rtr_arb {
     uint32_t *tmark, *tcnt;     /* store: per target PE, the epoch it was counted in and its
                                    senders in this operation */
     uint32_t tepoch;
+    uint32_t *live;             /* source ports with pending requests, ascending */
 };
 
 void rtr_free_scratch(mp2_net *n)
@@ -56,6 +57,7 @@ void rtr_free_scratch(mp2_net *n)
     free(a->cand);
     free(a->tmark);
     free(a->tcnt);
+    free(a->live);
     free(a);
     n->arb = NULL;
 }
@@ -80,6 +82,7 @@ static struct rtr_arb *arb_get(mp2_net *n, uint32_t nports)
     a->cand = mp2_calloc(nports, sizeof *a->cand);
     a->tmark = mp2_calloc(pes, sizeof *a->tmark);
     a->tcnt = mp2_calloc(pes, sizeof *a->tcnt);
+    a->live = mp2_calloc(nports, sizeof *a->live);
     n->arb = a;
     return a;
 }
@@ -166,15 +169,58 @@ static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *
         }
     if (pending == 0)
         return 0;
-    /* Entries: the distinct (destination, source) port pairs, grouped by destination, sources
-     * ascending.  Count them per destination, then place them. */
+    memset(n->port_busy, 0, nports * sizeof *n->port_busy);
+    /* While most live ports connect in a round, visit them in port order directly: each
+     * opens its oldest pending request whose destination port is still free (a round costs
+     * the live ports plus the requests looked at).  Once few of them get through (a
+     * contended pattern), the rest is arbitrated through the heap below, which visits only
+     * the ports that are served. */
+    uint64_t rounds = 0;
+    uint32_t nl = 0;
+    for (uint32_t q = 0; q < nports; q++)
+        if (a->qcur[q] < a->qend[q])
+            a->live[nl++] = q;
+    while (pending > 0) {
+        rounds++;
+        const uint32_t tag = (uint32_t)rounds;
+        uint32_t heads_ok = 0, made = 0, kept = 0;
+        for (uint32_t k = 0; k < nl; k++) {
+            const uint32_t q = a->live[k], end = a->qend[q];
+            uint32_t i = a->qcur[q];
+            while (i < end && (n->queue[i] == NONE || n->port_busy[n->queue[i]] == tag))
+                i++;
+            if (i < end) {
+                n->port_busy[n->queue[i]] = tag;
+                n->queue[i] = NONE;
+                pending--;
+                made++;
+                if (i == a->qcur[q]) {
+                    heads_ok++;
+                    while (a->qcur[q] < end && n->queue[a->qcur[q]] == NONE)
+                        a->qcur[q]++;
+                }
+            }
+            if (a->qcur[q] < end)
+                a->live[kept++] = q;
+        }
+        if (st)
+            st->router_conflicts += nl - heads_ok;
+        nl = kept;
+        if ((uint64_t)made * 8 < nl)
+            break;
+    }
+    if (pending == 0)
+        return rounds;
+    nlive = nl;
+    /* Entries: the distinct pending (destination, source) port pairs, grouped by destination,
+     * sources ascending.  Count them per destination, then place them. */
     memset(a->dstart, 0, ((size_t)nports + 1) * sizeof *a->dstart);
     for (uint32_t d = 0; d < nports; d++)
         a->lastq[d] = NONE;
     for (uint32_t q = 0; q < nports; q++)
-        for (uint32_t i = n->qhead[q]; i < a->qend[q]; i++) {
+        for (uint32_t i = a->qcur[q]; i < a->qend[q]; i++) {
             uint32_t d = n->queue[i];
-            if (a->lastq[d] != q) {
+            if (d != NONE && a->lastq[d] != q) {
                 a->lastq[d] = q;
                 a->dstart[d + 1]++;
             }
@@ -189,8 +235,10 @@ static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *
     }
     uint32_t nent = a->dstart[nports];
     for (uint32_t q = 0; q < nports; q++)
-        for (uint32_t i = n->qhead[q]; i < a->qend[q]; i++) {
+        for (uint32_t i = a->qcur[q]; i < a->qend[q]; i++) {
             uint32_t d = n->queue[i];
+            if (d == NONE)
+                continue;
             if (a->lastq[d] != q) {
                 a->lastq[d] = q;
                 a->esrc[a->dcur[d]] = q;
@@ -203,8 +251,6 @@ static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *
         }
     for (uint32_t e = 0; e <= nent; e++)
         a->enxt[e] = e;
-    memset(n->port_busy, 0, nports * sizeof *n->port_busy);
-    uint64_t rounds = 0;
     while (pending > 0) {
         rounds++;
         uint32_t tag = (uint32_t)rounds, hlen = 0, heads_ok = 0, emptied = 0;
