@@ -56,7 +56,16 @@ struct mp2_engine {
     unsigned sleepers;
     int quit;
     int flushing;
+    /* Uniform registers: per register U_NONE, or the same value uval on every PE with its
+     * column written (U_VALID) or not yet (U_LAZY: a BENT_FILL writes it when a consumer
+     * that reads the column comes, and at every eng_flush).  full: bit L set when the E-bits
+     * at enable depth L are known to be set on every PE. */
+    uint8_t ust[MP2_NREGS];
+    uint32_t uval[MP2_NREGS];
+    uint8_t full[MP2_ENABLE_DEPTH + 1];
 };
+
+enum { U_NONE, U_VALID, U_LAZY };
 
 typedef struct worker_arg {
     struct mp2_engine *e;
@@ -81,8 +90,15 @@ static void run_range(struct mp2_engine *e, chunk *ch, uint32_t p0, uint32_t p1,
     for (uint32_t k = ch->pos; k < e->n; k++) {
         const mp2_bent *b = &e->b[k];
         const uint32_t before = ch->lx.nact;
-        if (before == 0 && !pe_is_enable((mp2_opcode)b->in->op))
-            continue; /* no PE of the range is active: nothing changes */
+        if (b->kind != BENT_FILL) {
+            if (before == 0 && !pe_is_enable((mp2_opcode)b->in->op))
+                continue; /* no PE of the range is active: nothing changes */
+            if (b->kind == BENT_SKIP) {
+                ch->lx.div0 += b->div0 ? before : 0;
+                act[k] += before;
+                continue;
+            }
+        }
         int rc = pe_kernel(pe, b, p0, p1, &ch->lx);
         if (rc != 0) {
             ch->pos = k;
@@ -225,6 +241,9 @@ struct mp2_engine *eng_new(mp2_sim *s)
     e->b = mp2_malloc(e->cap * sizeof *e->b);
     e->cyc = mp2_malloc(e->cap * sizeof *e->cyc);
     layout(e);
+    for (unsigned r = 0; r < MP2_NREGS; r++)
+        e->ust[r] = U_VALID; /* registers start zero on every PE */
+    e->full[0] = 1;      /* and every PE enabled */
     return e;
 }
 
@@ -260,12 +279,15 @@ int eng_batching(const mp2_sim *s)
 
 int eng_flushing(const mp2_sim *s) { return s->eng && s->eng->flushing; }
 
-int eng_add(mp2_sim *s, const mp2_bent *b, uint64_t cycles)
+static int run_batch(mp2_sim *s);
+
+/* Append one entry (a full store runs first). */
+static int push(mp2_sim *s, const mp2_bent *b, uint64_t cycles)
 {
     struct mp2_engine *e = s->eng;
     if (e->n == e->cap) {
         if (e->cap >= MAX_BATCH) {
-            if (eng_flush(s) != 0)
+            if (run_batch(s) != 0) /* uniform registers may stay unwritten: held on */
                 return -1;
         } else {
             e->cap *= 2;
@@ -279,6 +301,177 @@ int eng_add(mp2_sim *s, const mp2_bent *b, uint64_t cycles)
     e->cyc[e->n] = cycles;
     e->n++;
     return 0;
+}
+
+/* Register r's column must hold its value from here on. */
+static int need(mp2_sim *s, unsigned r)
+{
+    struct mp2_engine *e = s->eng;
+    if (e->ust[r] != U_LAZY)
+        return 0;
+    mp2_bent f;
+    memset(&f, 0, sizeof f);
+    f.kind = BENT_FILL;
+    f.reg = (uint8_t)r;
+    f.val = e->uval[r];
+    e->ust[r] = U_VALID;
+    return push(s, &f, 0);
+}
+
+static void set_uniform(struct mp2_engine *e, unsigned r, uint32_t v)
+{
+    e->ust[r] = U_LAZY;
+    e->uval[r] = v;
+}
+
+static unsigned mem_width(mp2_opcode op)
+{
+    switch (op) {
+    case OP_ldx8: case OP_stx8: return 1;
+    case OP_ldx16: case OP_stx16: return 2;
+    default: return 4;
+    }
+}
+
+int eng_add(mp2_sim *s, const mp2_bent *bin, uint64_t cycles)
+{
+    struct mp2_engine *e = s->eng;
+    mp2_pe *pe = &s->pe;
+    mp2_bent b = *bin;
+    const mp2_insn *in = b.in;
+    const mp2_opcode op = (mp2_opcode)in->op;
+    const unsigned d = in->a[0];
+    /* the E-bits this instruction runs under are set on every PE */
+    const int full = e->full[b.level];
+    int rc = 0;
+    switch (op) {
+    case OP_if: {
+        /* E = E && rA: known full when it was and rA is a nonzero uniform value */
+        int now = 0;
+        if (e->ust[d] != U_NONE) {
+            b.usrc = 1;
+            b.uval = e->uval[d];
+            now = e->full[b.level - 1] && b.uval != 0;
+        }
+        e->full[b.level] = (uint8_t)now;
+        return push(s, &b, cycles);
+    }
+    case OP_all:
+        e->full[b.level] = 1;
+        return push(s, &b, cycles);
+    case OP_else:
+        e->full[b.level] = 0;
+        return push(s, &b, cycles);
+    case OP_endif:
+    case OP_endall:
+        return push(s, &b, cycles);
+    case OP_li:
+    case OP_lif:
+    case OP_lis:
+        if (full) {
+            set_uniform(e, d, b.val);
+            b.kind = BENT_SKIP;
+        } else if (e->ust[d] != U_NONE && e->uval[d] == b.val) {
+            b.kind = BENT_SKIP; /* the active PEs already hold it */
+        } else {
+            rc = need(s, d);
+            e->ust[d] = U_NONE;
+        }
+        return rc ? rc : push(s, &b, cycles);
+    case OP_st8: case OP_st16: case OP_st32:
+        if (e->ust[d] != U_NONE) {
+            b.usrc = 1; /* the same value to the same address on every active PE */
+            b.uval = e->uval[d];
+        }
+        return push(s, &b, cycles);
+    case OP_ldx8: case OP_ldx16: case OP_ldx32:
+    case OP_stx8: case OP_stx16: case OP_stx32: {
+        const int store = op == OP_stx8 || op == OP_stx16 || op == OP_stx32;
+        const unsigned ra = in->a[1], width = mem_width(op);
+        if (e->ust[ra] != U_NONE &&
+            (uint64_t)(uint32_t)(e->uval[ra] + in->imm) + width <= pe->pmem_bytes) {
+            /* one address for every PE: a direct access (a bad one faults in the lanes) */
+            b.uaddr = 1;
+            b.val = e->uval[ra] + in->imm;
+            pe_ensure(pe, (uint64_t)b.val + width);
+        } else if ((rc = need(s, ra)) != 0) {
+            return rc;
+        }
+        if (store) {
+            if (e->ust[d] != U_NONE) {
+                b.usrc = 1;
+                b.uval = e->uval[d];
+            }
+            return push(s, &b, cycles);
+        }
+        if (!full && (rc = need(s, d)) != 0)
+            return rc;
+        e->ust[d] = U_NONE;
+        return push(s, &b, cycles);
+    }
+    default:
+        break;
+    }
+    if (pe_is_elementwise(op)) {
+        /* the register operands after rD */
+        const char *fmt = mp2_ops[op].format;
+        unsigned slot = 0, nin = 0, ins[MP2_MAX_OPERANDS];
+        int uni = 1;
+        for (const char *k = fmt; *k; k++) {
+            if (*k == 'r' && slot > 0) {
+                ins[nin++] = in->a[slot];
+                uni &= e->ust[in->a[slot]] != U_NONE;
+            }
+            if (*k == 's' || *k == 'r' || *k == 'd' || *k == 'm')
+                slot++;
+        }
+        if (uni) {
+            /* computed once */
+            uint64_t d0 = 0;
+            const uint32_t v = pe_uniform_value(&b, e->uval, &d0);
+            b.div0 = d0 != 0;
+            b.val = v;
+            if (full) {
+                set_uniform(e, d, v);
+                b.kind = BENT_SKIP;
+            } else if (e->ust[d] != U_NONE && e->uval[d] == v) {
+                b.kind = BENT_SKIP;
+            } else {
+                if ((rc = need(s, d)) != 0)
+                    return rc;
+                e->ust[d] = U_NONE;
+                b.kind = BENT_SETV;
+            }
+            return push(s, &b, cycles);
+        }
+        for (unsigned i = 0; i < nin; i++)
+            if ((rc = need(s, ins[i])) != 0)
+                return rc;
+    }
+    /* anything else writing rD (identity, direct loads, element-wise ops on varying
+     * operands): where some PE keeps its old value, the column must hold it */
+    if (!full && (rc = need(s, d)) != 0)
+        return rc;
+    e->ust[d] = U_NONE;
+    return push(s, &b, cycles);
+}
+
+void eng_untrack(mp2_sim *s, const mp2_insn *in)
+{
+    struct mp2_engine *e = s->eng;
+    if (!e)
+        return;
+    const mp2_opcode op = (mp2_opcode)in->op;
+    const char *fmt = mp2_ops[op].format;
+    if (fmt[0] != 'r' || op == OP_if)
+        return;
+    switch (op) {
+    case OP_st8: case OP_st16: case OP_st32: case OP_stx8: case OP_stx16: case OP_stx32:
+    case OP_rstx32:
+        return; /* rD is read */
+    default:
+        e->ust[in->a[0]] = U_NONE;
+    }
 }
 
 /* A short run: every instruction on all PEs at once (ranges would only add overhead). */
@@ -325,7 +518,19 @@ static void flush_ranges(struct mp2_engine *e)
 int eng_flush(mp2_sim *s)
 {
     struct mp2_engine *e = s->eng;
-    if (!e || e->n == 0 || e->flushing)
+    if (!e || e->flushing)
+        return 0;
+    /* whatever reads the array next sees every register's column */
+    for (unsigned r = 0; r < MP2_NREGS; r++)
+        if (need(s, r) != 0)
+            return -1;
+    return run_batch(s);
+}
+
+static int run_batch(mp2_sim *s)
+{
+    struct mp2_engine *e = s->eng;
+    if (e->n == 0)
         return 0;
     mp2_pe *pe = &s->pe;
     const uint64_t work = (uint64_t)e->n * pe->pes;
@@ -355,6 +560,8 @@ int eng_flush(mp2_sim *s)
         div0 += ch->lx.div0;
     }
     for (uint32_t k = 0; k < kf; k++) {
+        if (e->b[k].kind == BENT_FILL)
+            continue; /* not an instruction */
         uint32_t active = 0;
         for (unsigned t = 0; t < e->run_threads; t++)
             active += e->act[(size_t)t * e->cap + k];

@@ -12,6 +12,9 @@ int eng_batching(const mp2_sim *s);
 /* Hold b (prepared at issue, cycles its cost) until the next eng_flush (a full store runs
  * first: 0, or -1 after a fault). */
 int eng_add(mp2_sim *s, const mp2_bent *b, uint64_t cycles);
+/* in ran outside the engine (a network instruction, or on the whole array): the register
+ * it writes is no longer known to be uniform. */
+void eng_untrack(mp2_sim *s, const mp2_insn *in);
 /* The E-bits changed outside the engine (its per-range active counts are stale). */
 void eng_mask_changed(mp2_sim *s);
 /* 1 while eng_flush reports a fault (sim_fault must not flush again). */

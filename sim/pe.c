@@ -478,7 +478,15 @@ static int direct(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1, un
         if (hw[p] < top)                                                                      \
             hw[p] = top;                                                                      \
     }
-    if (store) {
+    if (store && bent->usrc) {
+        /* the value is the same on every PE */
+        const uint32_t v = bent->uval;
+        switch (width) {
+        case 1: DIR_LOOP(*q = (uint8_t)v) break;
+        case 2: DIR_LOOP(uint16_t h = (uint16_t)v; memcpy(q, &h, 2)) break;
+        default: DIR_LOOP(memcpy(q, &v, 4)) break;
+        }
+    } else if (store) {
         switch (width) {
         case 1: DIR_LOOP(*q = (uint8_t)R[p]) break;
         case 2: DIR_LOOP(uint16_t v = (uint16_t)R[p]; memcpy(q, &v, 2)) break;
@@ -501,6 +509,8 @@ static int direct(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1, un
 static int indirect(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1,
                     mp2_lane *lx, unsigned width, int store)
 {
+    if (bent->uaddr)
+        return direct(pe, bent, p0, p1, width, store); /* checked at issue */
     const mp2_insn *in = bent->in;
     const uint32_t B = pe->pmem_bytes;
     const uint32_t *A = pe_col(pe, in->a[1]);
@@ -542,7 +552,14 @@ static int indirect(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1,
         if (hw[p] < addr + width)                                                             \
             hw[p] = addr + width;                                                             \
     }
-    if (store) {
+    if (store && bent->usrc) {
+        const uint32_t v = bent->uval;
+        switch (width) {
+        case 1: IND_LOOP(1, *q = (uint8_t)v) break;
+        case 2: IND_LOOP(1, uint16_t h = (uint16_t)v; memcpy(q, &h, 2)) break;
+        default: IND_LOOP(1, memcpy(q, &v, 4)) break;
+        }
+    } else if (store) {
         switch (width) {
         case 1: IND_LOOP(1, *q = (uint8_t)R[p]) break;
         case 2: IND_LOOP(1, uint16_t v = (uint16_t)R[p]; memcpy(q, &v, 2)) break;
@@ -594,6 +611,12 @@ KERNEL(if)
 {
     uint32_t *sv = saved_at(pe, bent->level);
     memcpy(sv + p0, pe->mask + p0, (p1 - p0) * sizeof *sv);
+    if (bent->usrc) {
+        /* the condition is the same on every PE: E stays or clears */
+        const uint32_t keep = 0u - (uint32_t)(bent->uval != 0);
+        MASK_LOOP(pe, p0, p1, lx, pe->mask, e & keep);
+        return 0;
+    }
     const uint32_t *A = pe_col(pe, bent->in->a[0]);
     MASK_LOOP(pe, p0, p1, lx, A, e & (0u - (uint32_t)(x != 0)));
     return 0;
@@ -655,8 +678,9 @@ static unsigned direct_width(mp2_opcode op)
 int pe_prepare(mp2_sim *s, const mp2_insn *in, mp2_bent *b)
 {
     mp2_pe *pe = &s->pe;
+    memset(b, 0, sizeof *b);
     b->in = in;
-    b->val = 0;
+    b->kind = BENT_OP;
     b->level = pe->depth;
     switch (in->op) {
     case OP_li:
@@ -696,8 +720,30 @@ int pe_prepare(mp2_sim *s, const mp2_insn *in, mp2_bent *b)
     }
 }
 
+/* BENT_FILL: register b->reg = b->val on every PE of the range. */
+static void fill(mp2_pe *pe, const mp2_bent *b, uint32_t p0, uint32_t p1)
+{
+    uint32_t *D = pe_col(pe, b->reg);
+    const uint32_t v = b->val;
+    for (uint32_t p = p0; p < p1; p++)
+        D[p] = v;
+}
+
 int pe_kernel(mp2_pe *pe, const mp2_bent *b, uint32_t p0, uint32_t p1, mp2_lane *lx)
 {
+    switch (b->kind) {
+    case BENT_FILL:
+        fill(pe, b, p0, p1);
+        return 0;
+    case BENT_SKIP:
+        lx->div0 += b->div0 ? lx->nact : 0;
+        return 0;
+    case BENT_SETV:
+        lx->div0 += b->div0 ? lx->nact : 0;
+        return k_li(pe, b, p0, p1, lx); /* rD = val where E */
+    default:
+        break;
+    }
     switch (b->in->op) {
 #define ISA(name, fmt, unit, cls, sem) ISA_LANE_##unit(name)
 #define ISA_LANE_PE(name)                                                                     \
@@ -712,6 +758,40 @@ int pe_kernel(mp2_pe *pe, const mp2_bent *b, uint32_t p0, uint32_t p1, mp2_lane 
         MP2_ASSERT(0 && "not a PE-unit instruction");
         return 0;
     }
+}
+
+int pe_is_elementwise(mp2_opcode op)
+{
+    if (mp2_ops[op].unit != UNIT_PE)
+        return 0;
+    switch (mp2_ops[op].cls) {
+    case CLASS_IALU: case CLASS_IMUL: case CLASS_IDIV: case CLASS_FADD: case CLASS_FMUL:
+    case CLASS_FDIV: case CLASS_FSQRT: case CLASS_CONV:
+        return 1;
+    default:
+        return 0;
+    }
+}
+
+uint32_t pe_uniform_value(const mp2_bent *b, const uint32_t *val, uint64_t *div0)
+{
+    /* the instruction's own lane part on a one-PE array whose registers hold val */
+    uint32_t reg[MP2_NREGS], mask = 0xffffffffu;
+    memcpy(reg, val, sizeof reg);
+    mp2_pe one;
+    memset(&one, 0, sizeof one);
+    one.pes = one.nx = one.ny = 1;
+    one.reg = reg;
+    one.mask = &mask;
+    mp2_bent op = *b;
+    op.kind = BENT_OP;
+    mp2_lane lx;
+    memset(&lx, 0, sizeof lx);
+    lx.nact = 1;
+    MP2_ASSERT(pe_is_elementwise((mp2_opcode)b->in->op));
+    pe_kernel(&one, &op, 0, 1, &lx);
+    *div0 = lx.div0;
+    return reg[b->in->a[0]];
 }
 
 int pe_is_enable(mp2_opcode op)

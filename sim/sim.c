@@ -507,6 +507,7 @@ static int acu_step(mp2_sim *s, uint64_t t)
             if (pe_exec_full(s, &b) != 0)
                 return -1;
             sim_account_plural(s, pc, in, cycles, active, NULL);
+            eng_untrack(s, in);
             if (pe_is_enable((mp2_opcode)in->op))
                 eng_mask_changed(s);
         }
@@ -527,6 +528,7 @@ static int acu_step(mp2_sim *s, uint64_t t)
         if (s->pe_work)
             s->work_pending += mask_op ? cycles - pre : cycles;
         sim_account_plural(s, pc, in, cycles, active, net ? &before : NULL);
+        eng_untrack(s, in);
         if (pe_is_enable((mp2_opcode)in->op))
             eng_mask_changed(s);
     }

@@ -37,13 +37,30 @@ typedef struct mp2_pe {
     uint64_t div_by_zero;  /* integer divisions by zero in active PEs */
 } mp2_pe;
 
+/* What a held entry of the blocked engine does (pe_prepare gives BENT_OP). */
+enum {
+    BENT_OP,   /* the instruction's lane part */
+    BENT_SKIP, /* the instruction, its result already known on every PE: counted, no lanes */
+    BENT_SETV, /* the instruction, its result val the same on every PE: rD = val where E */
+    BENT_FILL, /* not an instruction: register reg = val on every PE (a uniform register's
+                  column written out; in is NULL) */
+};
+
 /* One plural PE-unit instruction as issued: what pe_prepare resolved from the ACU. */
 typedef struct mp2_bent {
     const mp2_insn *in;
     uint32_t pc;
-    uint32_t val;          /* li/lif/lis: the value broadcast; ld/st: the address */
+    uint32_t val;          /* li/lif/lis: the value broadcast; ld/st: the address; ldx/stx
+                              with uaddr: the address; BENT_SETV/BENT_FILL: the value */
     uint32_t level;        /* enable-stack depth it works at (if/all: after the push;
                               else/endif/endall: the level it reads) */
+    uint8_t kind;          /* BENT_* */
+    uint8_t div0;          /* BENT_SKIP/BENT_SETV: every active PE divides by zero */
+    uint8_t usrc;          /* st/stx value, if condition: the same on every PE, uval */
+    uint8_t uaddr;         /* ldx/stx: the address is the same on every PE (in val, checked
+                              at issue): a direct access */
+    uint8_t reg;           /* BENT_FILL: the register */
+    uint32_t uval;
 } mp2_bent;
 
 /* What one range of PEs reports from a lane part. */
@@ -62,6 +79,11 @@ int pe_kernel(mp2_pe *pe, const mp2_bent *b, uint32_t p0, uint32_t p1, mp2_lane 
 uint32_t pe_count_active(const mp2_pe *pe, uint32_t p0, uint32_t p1);
 /* if, else, endif, all, endall (they change the E-bits). */
 int pe_is_enable(mp2_opcode op);
+/* An element-wise op: rD a function of its register operands and immediate alone. */
+int pe_is_elementwise(mp2_opcode op);
+/* Evaluate element-wise b once, its register operands holding val[r]: the result, and in
+ * *div0 1 if it divides by zero. */
+uint32_t pe_uniform_value(const mp2_bent *b, const uint32_t *val, uint64_t *div0);
 
 /* Allocate for machine m; every PE active, registers and memory zero. */
 void pe_init(mp2_pe *pe, const mp2_machine *m, uint32_t cap);
