@@ -3,7 +3,7 @@
 # interpreter's results byte for byte: exit status, messages, stats (less the "host" object),
 # profile, image and end-state dump, on every committed trace and on freshly generated small
 # frames of every variant (wz, wt, wzo/wto with none/static/dynamic balancing,
-# precompositing).
+# precompositing), and on the corner cases of uniform registers (tests/data/uniform_*.trace).
 set -u
 . "$(dirname "$0")/lib_e2e.sh"
 
@@ -45,9 +45,19 @@ compare() {
     check "$name: blocked, 3 threads, 128-PE ranges = plain" same plain b3
 }
 
-for tr in traces/*.trace traces/bench/*.trace traces/frames/*.trace; do
+for tr in traces/*.trace traces/bench/*.trace traces/frames/*.trace tests/data/uniform_*.trace; do
     compare "$tr"
 done
+
+# registers holding one value on every PE (tests/data/uniform_*.trace): besides being equal
+# to the plain interpreter, the fault inside a uniform-address load names the lowest active
+# PE, and divisions by zero of uniform operands count once per active PE
+run b1 tests/data/uniform_fault.trace --threads 2
+check "uniform fault: exit 3" test "$(cat "$tmp/b1.rc")" = 3
+check "uniform fault: PE 10 at address 70000" grep -q \
+    'uniform_fault.trace:15: fault at pc 7 (ldx32): PE 10: 4-byte access at address 70000 is outside PE memory (65536 bytes)' "$tmp/b1.err"
+run b1 tests/data/uniform_reduce.trace --threads 2
+check "uniform divisions by zero: 2560" grep -q '"divide_by_zero": 2560,' "$tmp/b1.stats"
 
 # fresh frames: phantom head, 64^3, 1K PEs
 gen() {
