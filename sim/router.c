@@ -486,27 +486,36 @@ int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uin
         uint8_t bytes[4];
         memcpy(bytes, &v, sizeof bytes);
         MP2_ASSERT(width <= sizeof bytes);
+        uint8_t *dst = pmem + (size_t)t * stride;
         if (tcnt[t] == 1) {
-            memcpy(pmem + (size_t)t * stride + a, bytes, width);
+            if (width == 4)
+                memcpy(dst + a, bytes, 4);
+            else
+                memcpy(dst + a, bytes, width);
             if (hw && hw[t] < a + width)
                 hw[t] = a + width;
             continue;
         }
         /* Per byte, the lowest-numbered sender wins (senders go in PE order); a sender that
          * loses any byte to a lower one, at the same address or an overlapping unaligned one,
-         * counts one collision and writes only the bytes it won. */
+         * counts one collision and writes only the bytes it won.  The bytes go by aligned
+         * word: one look-up per word the message touches. */
         int lost = 0;
         uint32_t top = 0; /* one past the highest byte written */
-        for (unsigned b = 0; b < width; b++) {
-            uint32_t ab = a + b;
-            uint8_t *mask = written_bytes(n, t, ab >> 2), bit = (uint8_t)(1u << (ab & 3));
-            if (*mask & bit) {
-                lost = 1;
-                continue;
-            }
-            *mask |= bit;
-            pmem[(size_t)t * stride + ab] = bytes[b];
-            top = ab + 1;
+        for (unsigned b = 0; b < width;) {
+            const uint32_t ab = a + b, w = ab >> 2, first = ab & 3;
+            const unsigned span = 4 - first < width - b ? 4 - first : width - b;
+            const uint8_t bits = (uint8_t)(((1u << span) - 1) << first);
+            uint8_t *mask = written_bytes(n, t, w);
+            const uint8_t won = (uint8_t)(bits & ~*mask);
+            lost |= won != bits;
+            *mask |= bits;
+            for (unsigned k = 0; k < span; k++)
+                if (won & (1u << (first + k))) {
+                    dst[ab + k] = bytes[b + k];
+                    top = ab + k + 1;
+                }
+            b += span;
         }
         if (lost && st)
             st->router_collisions++;
