@@ -32,6 +32,10 @@ struct rtr_arb {
     uint32_t *dlist;            /* destination ports that still have pending requests */
     uint64_t *heap;             /* (source port << 32 | destination port), min first */
     uint32_t *cand;             /* the free destinations of the port being served */
+    uint32_t *tmark, *tcnt;     /* store: per target PE, the epoch it was counted in and its
+                                   senders in this operation */
+    uint32_t tepoch;
+    uint32_t *live;             /* source ports with pending requests, ascending */
 };
 
 void rtr_free_scratch(mp2_net *n)
@@ -51,6 +55,9 @@ void rtr_free_scratch(mp2_net *n)
     free(a->dlist);
     free(a->heap);
     free(a->cand);
+    free(a->tmark);
+    free(a->tcnt);
+    free(a->live);
     free(a);
     n->arb = NULL;
 }
@@ -73,6 +80,9 @@ static struct rtr_arb *arb_get(mp2_net *n, uint32_t nports)
     a->dlist = mp2_calloc(nports, sizeof *a->dlist);
     a->heap = mp2_calloc(nports, sizeof *a->heap);
     a->cand = mp2_calloc(nports, sizeof *a->cand);
+    a->tmark = mp2_calloc(pes, sizeof *a->tmark);
+    a->tcnt = mp2_calloc(pes, sizeof *a->tcnt);
+    a->live = mp2_calloc(nports, sizeof *a->live);
     n->arb = a;
     return a;
 }
@@ -159,15 +169,58 @@ static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *
         }
     if (pending == 0)
         return 0;
-    /* Entries: the distinct (destination, source) port pairs, grouped by destination, sources
-     * ascending.  Count them per destination, then place them. */
+    memset(n->port_busy, 0, nports * sizeof *n->port_busy);
+    /* While most live ports connect in a round, visit them in port order directly: each
+     * opens its oldest pending request whose destination port is still free (a round costs
+     * the live ports plus the requests looked at).  Once few of them get through (a
+     * contended pattern), the rest is arbitrated through the heap below, which visits only
+     * the ports that are served. */
+    uint64_t rounds = 0;
+    uint32_t nl = 0;
+    for (uint32_t q = 0; q < nports; q++)
+        if (a->qcur[q] < a->qend[q])
+            a->live[nl++] = q;
+    while (pending > 0) {
+        rounds++;
+        const uint32_t tag = (uint32_t)rounds;
+        uint32_t heads_ok = 0, made = 0, kept = 0;
+        for (uint32_t k = 0; k < nl; k++) {
+            const uint32_t q = a->live[k], end = a->qend[q];
+            uint32_t i = a->qcur[q];
+            while (i < end && (n->queue[i] == NONE || n->port_busy[n->queue[i]] == tag))
+                i++;
+            if (i < end) {
+                n->port_busy[n->queue[i]] = tag;
+                n->queue[i] = NONE;
+                pending--;
+                made++;
+                if (i == a->qcur[q]) {
+                    heads_ok++;
+                    while (a->qcur[q] < end && n->queue[a->qcur[q]] == NONE)
+                        a->qcur[q]++;
+                }
+            }
+            if (a->qcur[q] < end)
+                a->live[kept++] = q;
+        }
+        if (st)
+            st->router_conflicts += nl - heads_ok;
+        nl = kept;
+        if ((uint64_t)made * 8 < nl)
+            break;
+    }
+    if (pending == 0)
+        return rounds;
+    nlive = nl;
+    /* Entries: the distinct pending (destination, source) port pairs, grouped by destination,
+     * sources ascending.  Count them per destination, then place them. */
     memset(a->dstart, 0, ((size_t)nports + 1) * sizeof *a->dstart);
     for (uint32_t d = 0; d < nports; d++)
         a->lastq[d] = NONE;
     for (uint32_t q = 0; q < nports; q++)
-        for (uint32_t i = n->qhead[q]; i < a->qend[q]; i++) {
+        for (uint32_t i = a->qcur[q]; i < a->qend[q]; i++) {
             uint32_t d = n->queue[i];
-            if (a->lastq[d] != q) {
+            if (d != NONE && a->lastq[d] != q) {
                 a->lastq[d] = q;
                 a->dstart[d + 1]++;
             }
@@ -182,8 +235,10 @@ static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *
     }
     uint32_t nent = a->dstart[nports];
     for (uint32_t q = 0; q < nports; q++)
-        for (uint32_t i = n->qhead[q]; i < a->qend[q]; i++) {
+        for (uint32_t i = a->qcur[q]; i < a->qend[q]; i++) {
             uint32_t d = n->queue[i];
+            if (d == NONE)
+                continue;
             if (a->lastq[d] != q) {
                 a->lastq[d] = q;
                 a->esrc[a->dcur[d]] = q;
@@ -196,8 +251,6 @@ static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *
         }
     for (uint32_t e = 0; e <= nent; e++)
         a->enxt[e] = e;
-    memset(n->port_busy, 0, nports * sizeof *n->port_busy);
-    uint64_t rounds = 0;
     while (pending > 0) {
         rounds++;
         uint32_t tag = (uint32_t)rounds, hlen = 0, heads_ok = 0, emptied = 0;
@@ -403,6 +456,25 @@ int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uin
         memset(n->htag, 0, n->hsize * sizeof *n->htag);
         n->hepoch = 1;
     }
+    /* Senders per target PE: a target only one sender writes to needs no byte bookkeeping
+     * (bytes of different targets never meet, so the others' order is unchanged). */
+    struct rtr_arb *arb = arb_get(n, m->pes / (m->cluster_x * m->cluster_y));
+    if (++arb->tepoch == 0) {
+        memset(arb->tmark, 0, (size_t)m->pes * sizeof *arb->tmark);
+        arb->tepoch = 1;
+    }
+    const uint32_t ep = arb->tepoch;
+    uint32_t *tmark = arb->tmark, *tcnt = arb->tcnt;
+    for (uint32_t p = 0; p < m->pes; p++) {
+        if (!active[p])
+            continue;
+        uint32_t t = dest[p];
+        if (tmark[t] != ep) {
+            tmark[t] = ep;
+            tcnt[t] = 0;
+        }
+        tcnt[t]++;
+    }
     /* The columns may alias each other: read each sender's three values before any write;
      * the writes go to memory, never to the register columns, so reading as we go is safe. */
     uint32_t words = 0;
@@ -411,24 +483,39 @@ int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uin
             continue;
         uint32_t t = dest[p], a = addr[p] + imm, v = val[p];
         words++;
-        /* Per byte, the lowest-numbered sender wins (senders go in PE order); a sender that
-         * loses any byte to a lower one, at the same address or an overlapping unaligned one,
-         * counts one collision and writes only the bytes it won. */
         uint8_t bytes[4];
         memcpy(bytes, &v, sizeof bytes);
+        MP2_ASSERT(width <= sizeof bytes);
+        uint8_t *dst = pmem + (size_t)t * stride;
+        if (tcnt[t] == 1) {
+            if (width == 4)
+                memcpy(dst + a, bytes, 4);
+            else
+                memcpy(dst + a, bytes, width);
+            if (hw && hw[t] < a + width)
+                hw[t] = a + width;
+            continue;
+        }
+        /* Per byte, the lowest-numbered sender wins (senders go in PE order); a sender that
+         * loses any byte to a lower one, at the same address or an overlapping unaligned one,
+         * counts one collision and writes only the bytes it won.  The bytes go by aligned
+         * word: one look-up per word the message touches. */
         int lost = 0;
         uint32_t top = 0; /* one past the highest byte written */
-        MP2_ASSERT(width <= sizeof bytes);
-        for (unsigned b = 0; b < width; b++) {
-            uint32_t ab = a + b;
-            uint8_t *mask = written_bytes(n, t, ab >> 2), bit = (uint8_t)(1u << (ab & 3));
-            if (*mask & bit) {
-                lost = 1;
-                continue;
-            }
-            *mask |= bit;
-            pmem[(size_t)t * stride + ab] = bytes[b];
-            top = ab + 1;
+        for (unsigned b = 0; b < width;) {
+            const uint32_t ab = a + b, w = ab >> 2, first = ab & 3;
+            const unsigned span = 4 - first < width - b ? 4 - first : width - b;
+            const uint8_t bits = (uint8_t)(((1u << span) - 1) << first);
+            uint8_t *mask = written_bytes(n, t, w);
+            const uint8_t won = (uint8_t)(bits & ~*mask);
+            lost |= won != bits;
+            *mask |= bits;
+            for (unsigned k = 0; k < span; k++)
+                if (won & (1u << (first + k))) {
+                    dst[ab + k] = bytes[b + k];
+                    top = ab + k + 1;
+                }
+            b += span;
         }
         if (lost && st)
             st->router_collisions++;
