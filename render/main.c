@@ -202,7 +202,7 @@ typedef struct run {
     warp_screen scr;
     warp_comp comp;
     uint8_t *img, *base;
-    double rms, ms_render, ms_total, cpu_render, cpu_total;
+    double rms, ms_render, ms_total, cpu_render, cpu_total, cpu_load, cpu_frame;
     uint32_t pmem_render_max;
 } run;
 
@@ -283,8 +283,8 @@ static int write_json(const opts *o, const run *r, const char *png)
     }
     json_array(fp, "sent", r->scr.sent, o->pes);
     fprintf(fp, "\n  },\n  \"host\": {\"render_ms\": %.3f, \"total_ms\": %.3f, \"render_cpu_ms\": "
-            "%.3f, \"total_cpu_ms\": %.3f}\n}\n", r->ms_render, r->ms_total, r->cpu_render,
-            r->cpu_total);
+            "%.3f, \"total_cpu_ms\": %.3f, \"load_cpu_ms\": %.3f, \"frame_cpu_ms\": %.3f}\n}\n",
+            r->ms_render, r->ms_total, r->cpu_render, r->cpu_total, r->cpu_load, r->cpu_frame);
     return mp2_out_commit(&f);
 }
 
@@ -315,6 +315,7 @@ static int run_all(const opts *o, run *r)
     view_init(&r->vw, n, o->view[0], o->view[1], o->view[2]);
     int oct = warp_octree(o->alg);
     double t1 = now_ms(), c1 = cpu_ms();
+    r->cpu_load = c1 - c0;
     if (oct) {
         stage("octree build");
         oct_build(&r->vol, &r->lay, o->threshold, &r->oct);
@@ -327,8 +328,10 @@ static int run_all(const opts *o, run *r)
     /* the frame, with the facts of M against T measured on the way */
     stage("warp: resampling and compositing");
     r->img = mp2_malloc((size_t)n * n);
+    double cf = cpu_ms();
     warp_frame(&r->cv, &r->vw, &r->lay, o->alg, oct ? &r->oct : NULL, oct ? &r->plan : NULL,
                o->precomposite, r->img, &r->scr, &r->comp, &r->vf);
+    r->cpu_frame = cpu_ms() - cf;
     r->ms_render = now_ms() - t1;
     r->cpu_render = cpu_ms() - c1;
     oct_pmem_model(&r->lay, r->vf.ghost_width, &r->pm);
@@ -384,6 +387,8 @@ static void print_summary(const opts *o, const run *r)
     }
     printf("  render: %.1f ms (host; CPU %.1f ms, the whole run %.1f ms)\n", r->ms_render,
            r->cpu_render, r->cpu_total);
+    printf("  host CPU: load and classification %.1f ms, the frame %.1f ms\n", r->cpu_load,
+           r->cpu_frame);
 }
 
 /* The files a run with prefix P may write; a run writes some of them (wanted) and removes
