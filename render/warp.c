@@ -396,29 +396,100 @@ static void ray_cells(uint32_t n, int tri, const float t01[3], float c, const fl
     }
 }
 
+/* What the samplers of one frame read: the classified volume, its cell occupancy, and
+ * (unshaded) the two tables interleaved, opacity then intensity of each voxel value. */
+typedef struct smp_ctx {
+    const cls_vol *cv;
+    const uint64_t *occ;
+    float lut2[512];
+    uint32_t n;
+    int tri;
+} smp_ctx;
+
+/* The trilinear sample of interior cell (x, y, z) (every corner inside the cube): smp_tri of
+ * the opacities and of the intensities.  With SSE2 both at once, lane by lane the same f32
+ * operations in the same order: rows r[dz·2 + dy] = (a, c of dx = 0, a, c of dx = 1), the x
+ * step on (dz, dy = 0 | 1) pairs gives (a0, c0, a1, c1) and (a2, c2, a3, c3), the y step
+ * (b0, b1), the z step the sample. */
+static inline void tri_interior(const smp_ctx *X, uint32_t x, uint32_t y, uint32_t z,
+                                const float f[3], float *a, float *c)
+{
+    const cls_vol *cv = X->cv;
+    uint32_t n = X->n;
+    size_t i = vol_index(n, x, y, z), nn = (size_t)n * n;
+#if defined(__SSE2__)
+    __m128 r[4];
+    for (int k = 0; k < 4; k++) {
+        size_t off = i + (k & 1 ? n : 0) + (k & 2 ? nn : 0);
+        if (!cv->alpha) {
+            __m128 t = _mm_loadl_pi(_mm_setzero_ps(),
+                                    (const __m64 *)(const void *)(X->lut2 + 2 * cv->v[off]));
+            r[k] = _mm_loadh_pi(t, (const __m64 *)(const void *)(X->lut2 + 2 * cv->v[off + 1]));
+        } else {
+            __m128 va = _mm_loadl_pi(_mm_setzero_ps(),
+                                     (const __m64 *)(const void *)(cv->alpha + off));
+            __m128 vc = _mm_loadl_pi(_mm_setzero_ps(),
+                                     (const __m64 *)(const void *)(cv->color + off));
+            r[k] = _mm_unpacklo_ps(va, vc);
+        }
+    }
+    const __m128 fx = _mm_set1_ps(f[0]), fy = _mm_set1_ps(f[1]), fz = _mm_set1_ps(f[2]);
+    __m128 y0, y1;
+    {
+        __m128 p = _mm_movelh_ps(r[0], r[1]), q = _mm_movehl_ps(r[1], r[0]);
+        y0 = _mm_add_ps(p, _mm_mul_ps(fx, _mm_sub_ps(q, p)));
+        p = _mm_movelh_ps(r[2], r[3]);
+        q = _mm_movehl_ps(r[3], r[2]);
+        y1 = _mm_add_ps(p, _mm_mul_ps(fx, _mm_sub_ps(q, p)));
+    }
+    __m128 p = _mm_movelh_ps(y0, y1), q = _mm_movehl_ps(y1, y0);
+    __m128 zz = _mm_add_ps(p, _mm_mul_ps(fy, _mm_sub_ps(q, p)));
+    __m128 w = _mm_movehl_ps(zz, zz);
+    __m128 res = _mm_add_ps(zz, _mm_mul_ps(fz, _mm_sub_ps(w, zz)));
+    *a = _mm_cvtss_f32(res);
+    *c = _mm_cvtss_f32(_mm_shuffle_ps(res, res, 1));
+#else
+    float va[2][2][2], vc[2][2][2];
+    for (int dz = 0; dz < 2; dz++)
+        for (int dy = 0; dy < 2; dy++)
+            for (int dx = 0; dx < 2; dx++) {
+                size_t k = i + (size_t)dx + (size_t)dy * n + (size_t)dz * nn;
+                if (cv->alpha) {
+                    va[dz][dy][dx] = cv->alpha[k];
+                    vc[dz][dy][dx] = cv->color[k];
+                } else {
+                    va[dz][dy][dx] = X->lut2[2 * cv->v[k]];
+                    vc[dz][dy][dx] = X->lut2[2 * cv->v[k] + 1];
+                }
+            }
+    *a = smp_tri(va, f);
+    *c = smp_tri(vc, f);
+#endif
+}
+
 /* warp_sample of the point whose cell (q, f) ray_cells gave, with the interior cells of no
  * opacity answered without touching the volume (the opacity is exactly 0 there; the
  * intensity then plays no part in compositing and is returned as 0). */
-static inline void sample_cell(const cls_vol *cv, const uint64_t *occ, int tri, int32_t q0,
-                               int32_t q1, int32_t q2, const float f[3], float *a, float *c)
+static inline void sample_cell(const smp_ctx *X, int32_t q0, int32_t q1, int32_t q2,
+                               const float f[3], float *a, float *c)
 {
-    uint32_t n = cv->n;
-    if (!tri) {
+    const cls_vol *cv = X->cv;
+    uint32_t n = X->n;
+    if (!X->tri) {
         if ((uint32_t)q0 >= n || (uint32_t)q1 >= n || (uint32_t)q2 >= n) {
             *a = *c = 0.0f;
             return;
         }
         size_t i = vol_index(n, (uint32_t)q0, (uint32_t)q1, (uint32_t)q2);
         if (!cv->alpha) {
-            *a = cv->lut_alpha[cv->v[i]];
-            *c = *a != 0 ? cv->lut_color[cv->v[i]] : 0.0f;
+            *a = X->lut2[2 * cv->v[i]];
+            *c = *a != 0 ? X->lut2[2 * cv->v[i] + 1] : 0.0f;
             return;
         }
         *a = cv->alpha[i];
         *c = *a != 0 ? cv->color[i] : 0.0f;
         return;
     }
-    float va[2][2][2], vc[2][2][2];
     if ((uint32_t)q0 >= n - 1 || (uint32_t)q1 >= n - 1 || (uint32_t)q2 >= n - 1) {
         /* a cell on or beyond the faces: none of its corners inside (some axis with both q
          * and q+1 outside) is exactly 0, else the corners one by one (warp_sample) */
@@ -427,6 +498,7 @@ static inline void sample_cell(const cls_vol *cv, const uint64_t *occ, int tri, 
             *a = *c = 0.0f;
             return;
         }
+        float va[2][2][2], vc[2][2][2];
         for (int dz = 0; dz < 2; dz++)
             for (int dy = 0; dy < 2; dy++)
                 for (int dx = 0; dx < 2; dx++)
@@ -436,64 +508,78 @@ static inline void sample_cell(const cls_vol *cv, const uint64_t *occ, int tri, 
         return;
     }
     uint32_t x = (uint32_t)q0, y = (uint32_t)q1, z = (uint32_t)q2, nb = n >> 3;
-    uint64_t word = occ[(((size_t)(z >> 3) * nb + (y >> 3)) * nb + (x >> 3)) * 8 + (z & 7)];
+    uint64_t word = X->occ[(((size_t)(z >> 3) * nb + (y >> 3)) * nb + (x >> 3)) * 8 + (z & 7)];
     if (!(word >> ((y & 7) * 8 + (x & 7)) & 1)) {
         *a = *c = 0.0f;
         return;
     }
-    size_t i = vol_index(n, x, y, z), nn = (size_t)n * n;
-    for (int dz = 0; dz < 2; dz++)
-        for (int dy = 0; dy < 2; dy++)
-            for (int dx = 0; dx < 2; dx++) {
-                size_t k = i + (size_t)dx + (size_t)dy * n + (size_t)dz * nn;
-                if (cv->alpha) {
-                    va[dz][dy][dx] = cv->alpha[k];
-                    vc[dz][dy][dx] = cv->color[k];
-                } else {
-                    va[dz][dy][dx] = cv->lut_alpha[cv->v[k]];
-                    vc[dz][dy][dx] = cv->lut_color[cv->v[k]];
-                }
-            }
-    *a = smp_tri(va, f);
-    *c = smp_tri(vc, f);
+    tri_interior(X, x, y, z, f, a, c);
 }
 
 /* The PE of every z of a ray as a baseline or margin processor: the block of its processor
  * q clamped to the cube (lay_pe_of_voxel; every factor of the layout a power of two, so its
- * products are shifts).  Four z at a time with SSE2 where there is SSE2. */
-static void ray_pes(const lay_t *l, const uint32_t sh[3], int32_t *q[3], uint32_t *pe)
+ * products are shifts), as the 16-bit source number compositing sees; and the margin facts:
+ * how many q lie outside the cube (returned), the largest per-axis distance of one from the
+ * cube into *depth.  Four z at a time with SSE2 where there is SSE2. */
+static uint32_t ray_pes(const lay_t *l, const uint32_t sh[3], int32_t *q[3], uint16_t *pe,
+                        uint32_t *depth)
 {
     uint32_t n = l->n, zxs = log2_of(l->zx), zys = log2_of(l->zy), gxs = log2_of(l->gx);
     int32_t hi = (int32_t)n - 1;
-    uint32_t z = 0;
+    uint32_t z = 0, outside = 0, dmax = *depth;
 #if defined(__SSE2__)
     const __m128i zero = _mm_setzero_si128(), vhi = _mm_set1_epi32(hi),
                   zmask = _mm_set1_epi32((int32_t)(l->zx - 1));
     const __m128i czx = _mm_cvtsi32_si128((int)zxs), czy = _mm_cvtsi32_si128((int)zys),
                   cgx = _mm_cvtsi32_si128((int)gxs);
+    __m128i vd = _mm_setzero_si128();
     for (; z + 4 <= n; z += 4) {
-        __m128i b[3];
+        __m128i b[3], d = zero;
         for (int a = 0; a < 3; a++) {
             __m128i v = _mm_loadu_si128((const __m128i *)(const void *)(q[a] + z));
+            /* distance from the cube along a: max(−v, v − (n−1), 0) */
+            __m128i lo = _mm_sub_epi32(zero, v), up = _mm_sub_epi32(v, vhi);
+            __m128i m = _mm_cmpgt_epi32(lo, up);
+            __m128i e = _mm_or_si128(_mm_and_si128(m, lo), _mm_andnot_si128(m, up));
+            e = _mm_and_si128(e, _mm_cmpgt_epi32(e, zero));
+            m = _mm_cmpgt_epi32(e, d);
+            d = _mm_or_si128(_mm_and_si128(m, e), _mm_andnot_si128(m, d));
             v = _mm_and_si128(v, _mm_cmpgt_epi32(v, zero));             /* max(v, 0) */
             __m128i over = _mm_cmpgt_epi32(v, vhi);                      /* min(v, n−1) */
             v = _mm_or_si128(_mm_andnot_si128(over, v), _mm_and_si128(over, vhi));
             b[a] = _mm_srl_epi32(v, _mm_cvtsi32_si128((int)sh[a]));
         }
+        __m128i m = _mm_cmpgt_epi32(d, vd);
+        vd = _mm_or_si128(_mm_and_si128(m, d), _mm_andnot_si128(m, vd));
+        int out = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(d, zero)));
+        outside += (uint32_t)((out & 1) + (out >> 1 & 1) + (out >> 2 & 1) + (out >> 3 & 1));
         __m128i px = _mm_add_epi32(_mm_sll_epi32(b[0], czx), _mm_and_si128(b[2], zmask));
         __m128i py = _mm_add_epi32(_mm_sll_epi32(b[1], czy), _mm_srl_epi32(b[2], czx));
-        _mm_storeu_si128((__m128i *)(void *)(pe + z), _mm_add_epi32(_mm_sll_epi32(py, cgx), px));
+        __m128i v = _mm_add_epi32(_mm_sll_epi32(py, cgx), px);
+        int32_t t[4];
+        _mm_storeu_si128((__m128i *)(void *)t, v);
+        for (uint32_t k = 0; k < 4; k++) pe[z + k] = (uint16_t)t[k];
     }
+    int32_t t[4];
+    _mm_storeu_si128((__m128i *)(void *)t, vd);
+    for (int k = 0; k < 4; k++)
+        if ((uint32_t)t[k] > dmax) dmax = (uint32_t)t[k];
 #endif
     for (; z < n; z++) {
-        uint32_t b[3];
+        uint32_t b[3], d = 0;
         for (int a = 0; a < 3; a++) {
+            int32_t e = q[a][z] < 0 ? -q[a][z] : q[a][z] > hi ? q[a][z] - hi : 0;
+            if ((uint32_t)e > d) d = (uint32_t)e;
             int32_t v = q[a][z] < 0 ? 0 : q[a][z] > hi ? hi : q[a][z];
             b[a] = (uint32_t)v >> sh[a];
         }
+        outside += d > 0;
+        if (d > dmax) dmax = d;
         uint32_t px = (b[0] << zxs) + (b[2] & (l->zx - 1)), py = (b[1] << zys) + (b[2] >> zxs);
-        pe[z] = (py << gxs) + px;
+        pe[z] = (uint16_t)((py << gxs) + px);
     }
+    *depth = dmax;
+    return outside;
 }
 
 enum { NO_NODE = 0xffffffffu, LEVEL0 = 0x80000000u }; /* node ids < 2³¹ (≤ N³ ≤ 2²⁷) */
@@ -540,6 +626,97 @@ static void ray_facts(uint32_t n, const double base[3], const double *gz, const 
         if (e2 > *e2max) *e2max = e2;
         if (ei > *eimax) *eimax = ei;
     }
+}
+
+/* Messages of one ray's samples src[z] (composite_ray's count): one per received sample, or
+ * with precompositing one per run of a segment from one source PE. */
+static uint64_t ray_messages(const lay_t *l, const uint16_t *src, int precomposite)
+{
+    uint32_t n = l->n, len = l->bs[2];
+    uint64_t m = 0;
+    if (!precomposite) {
+        for (uint32_t z = 0; z < n; z++) m += src[z] != WARP_NO_SRC;
+        return m;
+    }
+    for (uint32_t k = 0; k < n; k += len) {
+        uint16_t run_src = WARP_NO_SRC;
+        for (uint32_t z = k; z < k + len; z++) {
+            uint16_t sz = src[z];
+            if (sz != run_src || sz == WARP_NO_SRC) {
+                run_src = sz;
+                m += sz != WARP_NO_SRC;
+            }
+        }
+    }
+    return m;
+}
+
+/* The pixel of C when what is still to come in front-to-back order can change it by at most
+ * r either way: 1 and *pix if every value in [C − r, C + r] gives the same grey level.  The
+ * samples are in [0, 1] (f32 trilinear blends of [0, 1] values stay in [0, 1] but for an ulp
+ * or two), so the rays' rest adds between 0 and (1 − A)·(1 + 10⁻³); the bound is widened by
+ * 10⁻⁶ for the rounding of the double compositing, which over a few thousand `over` steps of
+ * values in [0, 1] stays below 10⁻⁹, however they are grouped. */
+static inline int pixel_decided(const seg *acc, uint8_t *pix)
+{
+    double r = fabs(1 - acc->a) * 1.01 + 1e-6;
+    uint8_t lo = warp_pixel(acc->c - r), hi = warp_pixel(acc->c + r);
+    if (lo != hi) return 0;
+    *pix = lo;
+    return 1;
+}
+
+/* Where a sample of a ray comes from (phase 2 of the ray): the contract's sample at the cell
+ * ray_cells gave (every z of a baseline ray), a node's value, or nothing. */
+enum { HOW_CELL = 0xfffffffeu, HOW_NONE = 0xffffffffu };
+
+/* One ray's pixel from its sources src[z] and samples (how[z]: HOW_CELL, HOW_NONE or a node
+ * id into na/nc; how == NULL: all HOW_CELL), composited as composite_ray does: each segment
+ * of l->bs[2] samples front to back (precompositing the runs from one source PE), then the
+ * segments by the binary tree.  The samples are taken only as compositing needs them: from
+ * the segment on where the pixel can no longer change (pixel_decided on the segments so far,
+ * composited front to back), the rest of the ray is not sampled, and the pixel is the grey
+ * level the tree of every segment gives. */
+static uint8_t ray_pixel(const smp_ctx *X, const lay_t *l, const uint16_t *src,
+                         const uint32_t *how, const float *na, const float *nc,
+                         int32_t *const cq[3], float *const cf[3], int precomposite, seg *sg)
+{
+    uint32_t bz = l->bn[2], len = l->bs[2];
+    seg acc = { 0, 0 };
+    uint8_t pix;
+    for (uint32_t k = 0; k < bz; k++) {
+        seg g = { 0, 0 }, run = { 0, 0 };
+        uint16_t run_src = WARP_NO_SRC;
+        for (uint32_t z = k * len; z < (k + 1) * len; z++) {
+            uint16_t sz = src[z];
+            if (precomposite && (sz != run_src || sz == WARP_NO_SRC)) {
+                if (run_src != WARP_NO_SRC) over(&g, &run);
+                run.c = run.a = 0;
+                run_src = sz;
+            }
+            if (sz == WARP_NO_SRC) continue; /* nothing received: opacity 0 */
+            float a, c;
+            uint32_t h = how ? how[z] : HOW_CELL;
+            if (h == HOW_CELL) {
+                float fr[3] = { cf[0][z], cf[1][z], cf[2][z] };
+                sample_cell(X, cq[0][z], cq[1][z], cq[2][z], fr, &a, &c);
+            } else if (h == HOW_NONE) {
+                continue;
+            } else {
+                a = na[h];
+                c = nc[h];
+            }
+            if (a != 0) add_sample(precomposite ? &run : &g, a, c);
+        }
+        if (precomposite && run_src != WARP_NO_SRC) over(&g, &run);
+        sg[k] = g;
+        over(&acc, &g);
+        if (k + 1 < bz && pixel_decided(&acc, &pix)) return pix;
+    }
+    for (uint32_t lv = 0; (1u << lv) < bz; lv++)
+        for (uint32_t k = 0; k + (1u << lv) < bz; k += 2u << lv)
+            over(&sg[k], &sg[k + (1u << lv)]);
+    return warp_pixel(sg[0].c);
 }
 
 void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg alg,
@@ -603,11 +780,20 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
     }
     uint32_t sh[3];
     for (int a = 0; a < 3; a++) sh[a] = log2_of(l->bs[a]);
+    smp_ctx X;
+    X.cv = cv;
+    X.occ = occ;
+    X.n = n;
+    X.tri = tri;
+    for (unsigned v = 0; v < 256; v++) {
+        X.lut2[2 * v] = cv->lut_alpha[v];
+        X.lut2[2 * v + 1] = cv->lut_color[v];
+    }
     smp_view sv;
     smp_view_init(&sv, vw->r, vw->c);
     int32_t *buf = mp2_malloc(3 * (size_t)n * sizeof *buf);
-    uint16_t *src = mp2_malloc(n * sizeof *src);
-    float *ra = mp2_malloc(n * sizeof *ra), *rc = mp2_malloc(n * sizeof *rc);
+    uint16_t *src = mp2_malloc(n * sizeof *src), *rpe = mp2_malloc(n * sizeof *rpe);
+    uint32_t *how = o ? mp2_malloc(n * sizeof *how) : NULL;
     seg *sg = mp2_malloc(l->bn[2] * sizeof *sg);
     /* the depth terms every ray shares: R's third row times (z − c) in double (view_tinv),
      * Rᵀ's third column times (z − c) in f32 (smp_recon) */
@@ -626,11 +812,13 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
         cq[a] = cqb + (size_t)a * n;
         cf[a] = cfb + (size_t)a * n;
     }
-    uint32_t *rpe = mp2_malloc(n * sizeof *rpe);
+    /* the tree's `over` steps of one ray */
+    uint64_t ray_steps = 0;
+    for (uint32_t lv = 0; (1u << lv) < l->bn[2]; lv++)
+        for (uint32_t k = 0; k + (1u << lv) < l->bn[2]; k += 2u << lv) ray_steps++;
     double e2max = 0, eimax = 0;
-    uint64_t inside_n = 0, margin = 0, samples = 0, delivered = 0, marg_s = 0;
+    uint64_t margin = 0, samples = 0, delivered = 0, marg_s = 0, messages = 0;
     uint32_t mdepth = 0, *sent = s->sent;
-    int32_t in = (int32_t)n;
     /* rays in tiles of 16×16 pixels, so that neighbouring rays reuse the cached voxels (the
      * order changes no number: every ray is independent, the counts are sums, the facts maxima) */
     uint32_t tile = n < 16 ? n : 16;
@@ -657,61 +845,75 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
             }
             ray_facts(n, base, gz, qx, qy, qz, &e2max, &eimax);
             ray_cells(n, tri, t01, sv.c, uz, cq, cf);
-            ray_pes(l, sh, P, rpe);
+            uint32_t outside = ray_pes(l, sh, P, rpe, &mdepth);
+            margin += outside;
+            if (!o) {
+                /* baseline: every screen voxel is sampled by its processor, an object voxel
+                 * or a margin processor (the PE of the nearest block) */
+                uint16_t cur = rpe[0];
+                uint32_t cnt = 0;
+                for (uint32_t z = 0; z < n; z++) {
+                    if (rpe[z] != cur) {
+                        sent[cur] += cnt;
+                        cur = rpe[z];
+                        cnt = 0;
+                    }
+                    cnt++;
+                }
+                sent[cur] += cnt;
+                samples += n;
+                delivered += n;
+                marg_s += outside;
+                messages += precomposite ? ray_messages(l, rpe, 1) : n;
+                img[(size_t)j * n + i] = ray_pixel(&X, l, rpe, NULL, NULL, NULL, cq, cf,
+                                                   precomposite, sg);
+                continue;
+            }
             for (uint32_t z = 0; z < n; z++) {
                 int32_t q[3] = { qx[z], qy[z], qz[z] };
                 int inside = (uint32_t)q[0] < n && (uint32_t)q[1] < n && (uint32_t)q[2] < n;
-                if (!inside) {
-                    margin++;
-                    for (int a = 0; a < 3; a++) {
-                        int32_t d = q[a] < 0 ? -q[a] : q[a] >= in ? q[a] - in + 1 : 0;
-                        if ((uint32_t)d > mdepth) mdepth = (uint32_t)d;
-                    }
-                } else {
-                    inside_n++;
-                }
                 uint16_t pe;
-                if (inside && vnode) {
+                if (inside) {
                     uint32_t id = vnode[vol_index(n, (uint32_t)q[0], (uint32_t)q[1],
                                                   (uint32_t)q[2])];
                     if (id == NO_NODE) {
                         src[z] = WARP_NO_SRC;
-                        ra[z] = rc[z] = 0.0f;
+                        how[z] = HOW_NONE;
                         continue;
                     }
                     if (id & LEVEL0) {
                         id &= ~LEVEL0;
-                        float fr[3] = { cf[0][z], cf[1][z], cf[2][z] };
-                        sample_cell(cv, occ, tri, cq[0][z], cq[1][z], cq[2][z], fr, &ra[z],
-                                    &rc[z]);
+                        how[z] = HOW_CELL;
                     } else {
-                        ra[z] = na[id];
-                        rc[z] = nc[id];
+                        how[z] = id;
                     }
                     pe = (uint16_t)o->node[id].owner;
                 } else {
-                    /* a baseline processor, or a margin processor (octree variants: only where
-                     * its sample reads a non-empty voxel): the PE of the nearest block, the
-                     * contract's sample */
-                    pe = (uint16_t)rpe[z];
+                    /* a margin processor, only where its sample reads a non-empty voxel: the
+                     * PE of the nearest block, the contract's sample */
                     int32_t cell[3] = { cq[0][z], cq[1][z], cq[2][z] };
-                    if (vnode && !oct_cell_nonempty(o, tri, cell)) {
-                        /* octree variants: a margin sample over empty space (margin_pass) */
+                    if (!oct_cell_nonempty(o, tri, cell)) {
+                        /* a margin sample over empty space (margin_pass) */
                         src[z] = WARP_NO_SRC;
-                        ra[z] = rc[z] = 0.0f;
+                        how[z] = HOW_NONE;
                         continue;
                     }
-                    float fr[3] = { cf[0][z], cf[1][z], cf[2][z] };
-                    sample_cell(cv, occ, tri, cq[0][z], cq[1][z], cq[2][z], fr, &ra[z], &rc[z]);
+                    pe = rpe[z];
+                    how[z] = HOW_CELL;
                     samples++;
-                    marg_s += !inside;
+                    marg_s++;
                 }
                 src[z] = pe;
                 sent[pe]++;
                 delivered++;
             }
-            img[(size_t)j * n + i] = composite_ray(l, src, ra, rc, precomposite, sg, f);
+            messages += ray_messages(l, src, precomposite);
+            img[(size_t)j * n + i] = ray_pixel(&X, l, src, how, na, nc, cq, cf, precomposite,
+                                               sg);
         }
+    f->messages = messages;
+    f->tree_steps = ray_steps * nn;
+    uint64_t inside_n = (uint64_t)n * nn - margin;
     s->samples += samples;
     s->delivered += delivered;
     s->margin += marg_s;
@@ -731,8 +933,7 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
     free(cfb);
     free(rpe);
     free(src);
-    free(ra);
-    free(rc);
+    free(how);
     free(sg);
     free(occ);
     free(vnode);
