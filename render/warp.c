@@ -628,6 +628,131 @@ static void ray_facts(uint32_t n, const double base[3], const double *gz, const 
     }
 }
 
+/* M⁻¹ by planes: view_init builds M from one rotation per axis, each a quarter turn and
+ * shears within one coordinate plane, so M⁻¹ is a run of steps in one plane, then a run in
+ * another, ...  Each run (a stage) becomes a table of what it does to every point of the box
+ * its inputs lie in (the cube for the first, the exact range of the previous stage's outputs
+ * after it), built with view_minv_steps: the same values as view_minv, and along a ray one
+ * lookup per stage instead of one per step (a stage whose two inputs are constant along the
+ * ray, as the x, y plane's first, is looked up once). */
+enum { MINV_STAGES = 6, MINV_TABLE_MAX = 1 << 24 };
+
+typedef struct minv_stage {
+    int a, b;                /* the plane's axes, a < b; the third is untouched */
+    int32_t lo_a, lo_b;      /* input box: a in lo_a .. lo_a + len_a − 1, b likewise */
+    int32_t len_a, len_b;
+    int16_t *t;              /* [len_a][len_b][2]: (a, b) after the stage's steps */
+} minv_stage;
+
+typedef struct minv_plan {
+    int nst;                 /* stages; −1: no plan (view_minv_many instead) */
+    minv_stage st[MINV_STAGES];
+} minv_plan;
+
+static void minv_plan_free(minv_plan *mp)
+{
+    for (int k = 0; k < mp->nst; k++) free(mp->st[k].t);
+    mp->nst = -1;
+}
+
+static void minv_plan_init(const view_t *vw, minv_plan *mp)
+{
+    memset(mp, 0, sizeof *mp);
+    int32_t lo[3] = { 0, 0, 0 }, hi[3], n1 = (int32_t)vw->n - 1;
+    hi[0] = hi[1] = hi[2] = n1;
+    for (int i = vw->nops - 1; i >= 0;) {
+        int a = vw->ops[i].u < vw->ops[i].v ? vw->ops[i].u : vw->ops[i].v;
+        int b = vw->ops[i].u < vw->ops[i].v ? vw->ops[i].v : vw->ops[i].u;
+        int last = i;
+        while (i >= 0 && ((vw->ops[i].u == a && vw->ops[i].v == b) ||
+                          (vw->ops[i].u == b && vw->ops[i].v == a)))
+            i--;
+        int64_t la = (int64_t)hi[a] - lo[a] + 1, lb = (int64_t)hi[b] - lo[b] + 1;
+        if (mp->nst == MINV_STAGES || la * lb > MINV_TABLE_MAX) {
+            minv_plan_free(mp);
+            return;
+        }
+        minv_stage *st = &mp->st[mp->nst++];
+        st->a = a;
+        st->b = b;
+        st->lo_a = lo[a];
+        st->lo_b = lo[b];
+        st->len_a = (int32_t)la;
+        st->len_b = (int32_t)lb;
+        st->t = mp2_malloc((size_t)(la * lb) * 2 * sizeof *st->t);
+        int32_t nlo[2] = { INT32_MAX, INT32_MAX }, nhi[2] = { INT32_MIN, INT32_MIN };
+        for (int32_t ia = 0; ia < st->len_a; ia++)
+            for (int32_t ib = 0; ib < st->len_b; ib++) {
+                int32_t p[3] = { 0, 0, 0 };
+                p[a] = st->lo_a + ia;
+                p[b] = st->lo_b + ib;
+                view_minv_steps(vw, i + 1, last, p);
+                if (p[a] < INT16_MIN || p[a] > INT16_MAX || p[b] < INT16_MIN || p[b] > INT16_MAX) {
+                    minv_plan_free(mp);
+                    return;
+                }
+                int16_t *e = st->t + 2 * ((size_t)ia * (size_t)st->len_b + (size_t)ib);
+                e[0] = (int16_t)p[a];
+                e[1] = (int16_t)p[b];
+                if (p[a] < nlo[0]) nlo[0] = p[a];
+                if (p[a] > nhi[0]) nhi[0] = p[a];
+                if (p[b] < nlo[1]) nlo[1] = p[b];
+                if (p[b] > nhi[1]) nhi[1] = p[b];
+            }
+        lo[a] = nlo[0];
+        hi[a] = nhi[0];
+        lo[b] = nlo[1];
+        hi[b] = nhi[1];
+    }
+}
+
+/* M⁻¹ of the ray (i, j, 0 .. n−1) into q[0..2][z] by the plan's stages. */
+static void ray_minv(const minv_plan *mp, uint32_t n, int32_t i, int32_t j, int32_t *const q[3])
+{
+    int32_t cst[3] = { i, j, 0 };
+    int var[3] = { 0, 0, 1 };
+    for (uint32_t z = 0; z < n; z++) q[2][z] = (int32_t)z;
+    for (int k = 0; k < mp->nst; k++) {
+        const minv_stage *st = &mp->st[k];
+        int a = st->a, b = st->b;
+        int32_t *qa = q[a], *qb = q[b];
+        if (!var[a] && !var[b]) {
+            const int16_t *e = st->t + 2 * ((size_t)(cst[a] - st->lo_a) * (size_t)st->len_b +
+                                            (size_t)(cst[b] - st->lo_b));
+            cst[a] = e[0];
+            cst[b] = e[1];
+            continue;
+        }
+        if (!var[a]) {
+            const int16_t *row = st->t + 2 * (size_t)(cst[a] - st->lo_a) * (size_t)st->len_b;
+            for (uint32_t z = 0; z < n; z++) {
+                const int16_t *e = row + 2 * (size_t)(qb[z] - st->lo_b);
+                qa[z] = e[0];
+                qb[z] = e[1];
+            }
+        } else if (!var[b]) {
+            const int16_t *col = st->t + 2 * (size_t)(cst[b] - st->lo_b);
+            size_t stride = 2 * (size_t)st->len_b;
+            for (uint32_t z = 0; z < n; z++) {
+                const int16_t *e = col + stride * (size_t)(qa[z] - st->lo_a);
+                qa[z] = e[0];
+                qb[z] = e[1];
+            }
+        } else {
+            for (uint32_t z = 0; z < n; z++) {
+                const int16_t *e = st->t + 2 * ((size_t)(qa[z] - st->lo_a) * (size_t)st->len_b +
+                                                (size_t)(qb[z] - st->lo_b));
+                qa[z] = e[0];
+                qb[z] = e[1];
+            }
+        }
+        var[a] = var[b] = 1;
+    }
+    for (int a = 0; a < 2; a++)
+        if (!var[a])
+            for (uint32_t z = 0; z < n; z++) q[a][z] = cst[a];
+}
+
 /* Messages of one ray's samples src[z] (composite_ray's count): one per received sample, or
  * with precompositing one per run of a segment from one source PE. */
 static uint64_t ray_messages(const lay_t *l, const uint16_t *src, int precomposite)
@@ -660,6 +785,8 @@ static uint64_t ray_messages(const lay_t *l, const uint16_t *src, int precomposi
 static inline int pixel_decided(const seg *acc, uint8_t *pix)
 {
     double r = fabs(1 - acc->a) * 1.01 + 1e-6;
+    if (r >= 0.5 / 255)
+        return 0; /* an interval a grey level wide: never one level */
     uint8_t lo = warp_pixel(acc->c - r), hi = warp_pixel(acc->c + r);
     if (lo != hi) return 0;
     *pix = lo;
@@ -789,6 +916,8 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
         X.lut2[2 * v] = cv->lut_alpha[v];
         X.lut2[2 * v + 1] = cv->lut_color[v];
     }
+    minv_plan mp;
+    minv_plan_init(vw, &mp);
     smp_view sv;
     smp_view_init(&sv, vw->r, vw->c);
     int32_t *buf = mp2_malloc(3 * (size_t)n * sizeof *buf);
@@ -827,12 +956,16 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
     for (uint32_t j = tj; j < tj + tile; j++)
         for (uint32_t i = ti; i < ti + tile; i++) {
             int32_t *P[3] = { buf, buf + n, buf + 2 * (size_t)n };
-            for (uint32_t z = 0; z < n; z++) {
-                P[0][z] = (int32_t)i;
-                P[1][z] = (int32_t)j;
-                P[2][z] = (int32_t)z;
+            if (mp.nst >= 0) {
+                ray_minv(&mp, n, (int32_t)i, (int32_t)j, P);
+            } else {
+                for (uint32_t z = 0; z < n; z++) {
+                    P[0][z] = (int32_t)i;
+                    P[1][z] = (int32_t)j;
+                    P[2][z] = (int32_t)z;
+                }
+                view_minv_many(vw, P, n);
             }
-            view_minv_many(vw, P, n);
             const int32_t *qx = P[0], *qy = P[1], *qz = P[2];
             /* T⁻¹s in double (view_tinv's operations; the x and y terms are the ray's) */
             double d0 = (double)i - vw->c, d1 = (double)j - vw->c, base[3];
@@ -926,6 +1059,7 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
         vf->sent_outside = (uint64_t)n * n * n - inside_n;
         vf->ghost_width = eimax < 1e-9 ? 0 : (uint32_t)ceil(eimax - 1e-9) + 1;
     }
+    minv_plan_free(&mp);
     free(buf);
     free(gz);
     free(uz);

@@ -56,6 +56,9 @@ int view_parse(const char *s, double ang[3]);
 void view_m(const view_t *vw, const int32_t q[3], int32_t out[3]);
 /* The processor of screen voxel s: out = M⁻¹ s. */
 void view_minv(const view_t *vw, const int32_t s[3], int32_t out[3]);
+/* Steps last, last−1, ..., first of M⁻¹ (view_minv undoes ops[nops−1] down to ops[0]) applied
+ * to p in place: M⁻¹ in pieces, each piece the same operations view_minv performs. */
+void view_minv_steps(const view_t *vw, int first, int last, int32_t p[3]);
 /* M⁻¹ of count points at once, in place: p[0][k], p[1][k], p[2][k] are the x, y, z of point k
  * (the same values as view_minv); the three pointers may be permuted on return (a quarter turn
  * swaps two coordinate arrays), so read the results through p[0..2] afterwards. */
