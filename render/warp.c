@@ -528,42 +528,37 @@ static uint32_t ray_pes(const lay_t *l, const uint32_t sh[3], int32_t *q[3], uin
     int32_t hi = (int32_t)n - 1;
     uint32_t z = 0, outside = 0, dmax = *depth;
 #if defined(__SSE2__)
-    const __m128i zero = _mm_setzero_si128(), vhi = _mm_set1_epi32(hi),
-                  zmask = _mm_set1_epi32((int32_t)(l->zx - 1));
+    /* in 16 bits, eight z at a time: every q of a ray lies within −2N .. 3N (N ≤ 512), every
+     * PE number below 2¹⁴, so the narrowing (signed saturation) changes no value */
+    const __m128i zero = _mm_setzero_si128(), vhi = _mm_set1_epi16((int16_t)hi),
+                  zmask = _mm_set1_epi16((int16_t)(l->zx - 1));
     const __m128i czx = _mm_cvtsi32_si128((int)zxs), czy = _mm_cvtsi32_si128((int)zys),
                   cgx = _mm_cvtsi32_si128((int)gxs);
-    __m128i vd = _mm_setzero_si128();
-    for (; z + 4 <= n; z += 4) {
-        __m128i b[3], d = zero;
+    __m128i mn = _mm_set1_epi16(INT16_MAX), mx = _mm_set1_epi16(INT16_MIN);
+    for (; z + 8 <= n; z += 8) {
+        __m128i b[3], out = zero;
         for (int a = 0; a < 3; a++) {
-            __m128i v = _mm_loadu_si128((const __m128i *)(const void *)(q[a] + z));
-            /* distance from the cube along a: max(−v, v − (n−1), 0) */
-            __m128i lo = _mm_sub_epi32(zero, v), up = _mm_sub_epi32(v, vhi);
-            __m128i m = _mm_cmpgt_epi32(lo, up);
-            __m128i e = _mm_or_si128(_mm_and_si128(m, lo), _mm_andnot_si128(m, up));
-            e = _mm_and_si128(e, _mm_cmpgt_epi32(e, zero));
-            m = _mm_cmpgt_epi32(e, d);
-            d = _mm_or_si128(_mm_and_si128(m, e), _mm_andnot_si128(m, d));
-            v = _mm_and_si128(v, _mm_cmpgt_epi32(v, zero));             /* max(v, 0) */
-            __m128i over = _mm_cmpgt_epi32(v, vhi);                      /* min(v, n−1) */
-            v = _mm_or_si128(_mm_andnot_si128(over, v), _mm_and_si128(over, vhi));
-            b[a] = _mm_srl_epi32(v, _mm_cvtsi32_si128((int)sh[a]));
+            __m128i v = _mm_packs_epi32(_mm_loadu_si128((const __m128i *)(const void *)(q[a] + z)),
+                                        _mm_loadu_si128((const __m128i *)(const void *)(q[a] + z + 4)));
+            mn = _mm_min_epi16(mn, v);
+            mx = _mm_max_epi16(mx, _mm_sub_epi16(v, vhi));
+            out = _mm_or_si128(out, _mm_or_si128(_mm_cmplt_epi16(v, zero), _mm_cmpgt_epi16(v, vhi)));
+            v = _mm_min_epi16(_mm_max_epi16(v, zero), vhi);
+            b[a] = _mm_srl_epi16(v, _mm_cvtsi32_si128((int)sh[a]));
         }
-        __m128i m = _mm_cmpgt_epi32(d, vd);
-        vd = _mm_or_si128(_mm_and_si128(m, d), _mm_andnot_si128(m, vd));
-        int out = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(d, zero)));
-        outside += (uint32_t)((out & 1) + (out >> 1 & 1) + (out >> 2 & 1) + (out >> 3 & 1));
-        __m128i px = _mm_add_epi32(_mm_sll_epi32(b[0], czx), _mm_and_si128(b[2], zmask));
-        __m128i py = _mm_add_epi32(_mm_sll_epi32(b[1], czy), _mm_srl_epi32(b[2], czx));
-        __m128i v = _mm_add_epi32(_mm_sll_epi32(py, cgx), px);
-        int32_t t[4];
-        _mm_storeu_si128((__m128i *)(void *)t, v);
-        for (uint32_t k = 0; k < 4; k++) pe[z + k] = (uint16_t)t[k];
+        outside += (uint32_t)__builtin_popcount((unsigned)_mm_movemask_epi8(out)) / 2;
+        __m128i px = _mm_add_epi16(_mm_sll_epi16(b[0], czx), _mm_and_si128(b[2], zmask));
+        __m128i py = _mm_add_epi16(_mm_sll_epi16(b[1], czy), _mm_srl_epi16(b[2], czx));
+        _mm_storeu_si128((__m128i *)(void *)(pe + z), _mm_add_epi16(_mm_sll_epi16(py, cgx), px));
     }
-    int32_t t[4];
-    _mm_storeu_si128((__m128i *)(void *)t, vd);
-    for (int k = 0; k < 4; k++)
-        if ((uint32_t)t[k] > dmax) dmax = (uint32_t)t[k];
+    /* the largest distance of a q from the cube: −min q or max q − (N − 1), over every axis */
+    int16_t tn[8], tx[8];
+    _mm_storeu_si128((__m128i *)(void *)tn, mn);
+    _mm_storeu_si128((__m128i *)(void *)tx, mx);
+    for (int k = 0; k < 8; k++) {
+        if (-tn[k] > (int32_t)dmax) dmax = (uint32_t)-tn[k];
+        if (tx[k] > (int32_t)dmax) dmax = (uint32_t)tx[k];
+    }
 #endif
     for (; z < n; z++) {
         uint32_t b[3], d = 0;
@@ -580,6 +575,35 @@ static uint32_t ray_pes(const lay_t *l, const uint32_t sh[3], int32_t *q[3], uin
     }
     *depth = dmax;
     return outside;
+}
+
+/* sent[pe[z]]++ for every z of a ray, by runs of one PE (found eight z at a time with SSE2
+ * where there is SSE2). */
+static void ray_sent(const uint16_t *pe, uint32_t n, uint32_t *sent)
+{
+    uint32_t start = 0, z = 1;
+    uint16_t cur = pe[0];
+#if defined(__SSE2__)
+    for (; z + 8 <= n; z += 8) {
+        __m128i a = _mm_loadu_si128((const __m128i *)(const void *)(pe + z));
+        __m128i b = _mm_loadu_si128((const __m128i *)(const void *)(pe + z - 1));
+        unsigned m = (unsigned)_mm_movemask_epi8(_mm_cmpeq_epi16(a, b)) ^ 0xffffu;
+        while (m) {
+            uint32_t k = (uint32_t)__builtin_ctz(m) >> 1;
+            m &= ~(3u << (2 * k));
+            sent[cur] += z + k - start;
+            start = z + k;
+            cur = pe[start];
+        }
+    }
+#endif
+    for (; z < n; z++)
+        if (pe[z] != cur) {
+            sent[cur] += z - start;
+            start = z;
+            cur = pe[z];
+        }
+    sent[cur] += n - start;
 }
 
 enum { NO_NODE = 0xffffffffu, LEVEL0 = 0x80000000u }; /* node ids < 2³¹ (≤ N³ ≤ 2²⁷) */
@@ -983,17 +1007,7 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
             if (!o) {
                 /* baseline: every screen voxel is sampled by its processor, an object voxel
                  * or a margin processor (the PE of the nearest block) */
-                uint16_t cur = rpe[0];
-                uint32_t cnt = 0;
-                for (uint32_t z = 0; z < n; z++) {
-                    if (rpe[z] != cur) {
-                        sent[cur] += cnt;
-                        cur = rpe[z];
-                        cnt = 0;
-                    }
-                    cnt++;
-                }
-                sent[cur] += cnt;
+                ray_sent(rpe, n, sent);
                 samples += n;
                 delivered += n;
                 marg_s += outside;
