@@ -202,6 +202,7 @@ typedef struct run {
     warp_screen scr;
     warp_comp comp;
     uint8_t *img, *base;
+    uint64_t *occ;
     double rms, ms_render, ms_total, cpu_render, cpu_total, cpu_load, cpu_frame;
     uint32_t pmem_render_max;
 } run;
@@ -312,6 +313,8 @@ static int run_all(const opts *o, run *r)
             r->cv.lut_color[v] = cls_color(v);
         }
     }
+    /* the occupancy of the classified volume's cells (trilinear variants): view-independent */
+    if (warp_trilinear(o->alg)) r->occ = warp_occupancy(&r->cv);
     view_init(&r->vw, n, o->view[0], o->view[1], o->view[2]);
     int oct = warp_octree(o->alg);
     double t1 = now_ms(), c1 = cpu_ms();
@@ -329,8 +332,9 @@ static int run_all(const opts *o, run *r)
     stage("warp: resampling and compositing");
     r->img = mp2_malloc((size_t)n * n);
     double cf = cpu_ms();
-    warp_frame(&r->cv, &r->vw, &r->lay, o->alg, oct ? &r->oct : NULL, oct ? &r->plan : NULL,
-               o->precomposite, r->img, &r->scr, &r->comp, &r->vf);
+    warp_frame_occ(&r->cv, &r->vw, &r->lay, o->alg, oct ? &r->oct : NULL,
+                   oct ? &r->plan : NULL, o->precomposite, r->occ, r->img, &r->scr, &r->comp,
+                   &r->vf);
     r->cpu_frame = cpu_ms() - cf;
     r->ms_render = now_ms() - t1;
     r->cpu_render = cpu_ms() - c1;
@@ -341,8 +345,8 @@ static int run_all(const opts *o, run *r)
         warp_screen bs;
         warp_comp bc;
         r->base = mp2_malloc((size_t)n * n);
-        warp_frame(&r->cv, &r->vw, &r->lay, warp_trilinear(o->alg) ? WARP_WT : WARP_WZ, NULL,
-                   NULL, o->precomposite, r->base, &bs, &bc, NULL);
+        warp_frame_occ(&r->cv, &r->vw, &r->lay, warp_trilinear(o->alg) ? WARP_WT : WARP_WZ,
+                       NULL, NULL, o->precomposite, r->occ, r->base, &bs, &bc, NULL);
         warp_screen_free(&bs);
         r->rms = warp_rms(r->img, r->base, (size_t)n * n);
     }
@@ -487,6 +491,7 @@ int main(int argc, char **argv)
     stage(rc == 0 ? "done" : "failed");
     free(r.img);
     free(r.base);
+    free(r.occ);
     warp_screen_free(&r.scr);
     if (warp_octree(o.alg)) {
         bal_free(&r.plan);

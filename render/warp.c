@@ -305,7 +305,7 @@ static void occ_slice(const cls_vol *cv, const uint8_t nz[256], uint32_t z, uint
  * is exactly 0.  Built slice by slice (three slices of scratch, no N³ bytes), packed into
  * 8×8×8 bricks of bits, one 64-byte cache line each (a ray crosses a brick in several samples
  * instead of a new line per sample): word (brick·8 + z%8), bit (y%8)·8 + x%8. */
-static uint64_t *cell_occupancy(const cls_vol *cv)
+uint64_t *warp_occupancy(const cls_vol *cv)
 {
     uint32_t n = cv->n, nb = n / 8;
     size_t nn = (size_t)n * n;
@@ -874,6 +874,14 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
                 const oct_set *o, const bal_plan *plan, int precomposite, uint8_t *img,
                 warp_screen *s, warp_comp *f, view_facts *vf)
 {
+    warp_frame_occ(cv, vw, l, alg, o, plan, precomposite, NULL, img, s, f, vf);
+}
+
+void warp_frame_occ(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg alg,
+                    const oct_set *o, const bal_plan *plan, int precomposite,
+                    const uint64_t *occ_given, uint8_t *img, warp_screen *s, warp_comp *f,
+                    view_facts *vf)
+{
     uint32_t n = cv->n;
     size_t nn = (size_t)n * n;
     int tri = warp_trilinear(alg);
@@ -882,7 +890,8 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
     s->sent = mp2_calloc(l->pes, sizeof(uint32_t));
     memset(f, 0, sizeof *f);
     f->tree_levels = l->tree_levels;
-    uint64_t *occ = tri ? cell_occupancy(cv) : NULL;
+    uint64_t *occ_own = tri && !occ_given ? warp_occupancy(cv) : NULL;
+    const uint64_t *occ = occ_given ? occ_given : occ_own;
     (void)plan; /* the owners are in o's nodes; the order of the owners' lists changes no number */
     /* octree: one sample per node (p = T⁻¹Mπ of its point), and the node of every voxel */
     uint32_t *vnode = NULL;
@@ -1083,7 +1092,7 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
     free(src);
     free(how);
     free(sg);
-    free(occ);
+    free(occ_own);
     free(vnode);
     free(na);
     free(nc);

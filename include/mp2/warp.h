@@ -75,6 +75,16 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
                 const oct_set *o, const bal_plan *plan, int precomposite, uint8_t *img,
                 warp_screen *s, warp_comp *f, view_facts *vf);
 
+/* The cell occupancy trilinear warp_frame reads (bit per interior cell: one of its 8
+ * corners has a non-zero opacity): it depends on the classified volume only, not on the view,
+ * so a renderer builds it once with the classification; free() it. */
+uint64_t *warp_occupancy(const cls_vol *cv);
+/* warp_frame with that occupancy given (NULL: warp_frame builds its own); the same numbers. */
+void warp_frame_occ(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg alg,
+                    const oct_set *o, const bal_plan *plan, int precomposite,
+                    const uint64_t *occ, uint8_t *img, warp_screen *s, warp_comp *f,
+                    view_facts *vf);
+
 /* The definition, directly: for each pixel, sample every screen voxel along the ray and
  * composite front to back, C += (1−A)·α·c, A += (1−A)·α. */
 void warp_direct(const cls_vol *cv, const view_t *vw, int trilinear, uint8_t *img);
