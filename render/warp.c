@@ -734,12 +734,36 @@ static void minv_plan_init(const view_t *vw, minv_plan *mp)
 static void ray_minv(const minv_plan *mp, uint32_t n, int32_t i, int32_t j, int32_t *const q[3])
 {
     int32_t cst[3] = { i, j, 0 };
-    int var[3] = { 0, 0, 1 };
-    for (uint32_t z = 0; z < n; z++) q[2][z] = (int32_t)z;
+    int var[3] = { 0, 0, 1 }, ident = 1; /* ident: q[2][z] = z, not yet written */
     for (int k = 0; k < mp->nst; k++) {
         const minv_stage *st = &mp->st[k];
         int a = st->a, b = st->b;
         int32_t *qa = q[a], *qb = q[b];
+        if (ident && !var[a] && b == 2) {
+            /* the ray's z itself: a stretch of one row, read in order */
+            const int16_t *e = st->t + 2 * ((size_t)(cst[a] - st->lo_a) * (size_t)st->len_b +
+                                            (size_t)(0 - st->lo_b));
+            uint32_t z = 0;
+#if defined(__SSE2__)
+            for (; z + 4 <= n; z += 4) {
+                __m128i v = _mm_loadu_si128((const __m128i *)(const void *)(e + 2 * z));
+                _mm_storeu_si128((__m128i *)(void *)(qa + z),
+                                 _mm_srai_epi32(_mm_slli_epi32(v, 16), 16));
+                _mm_storeu_si128((__m128i *)(void *)(qb + z), _mm_srai_epi32(v, 16));
+            }
+#endif
+            for (; z < n; z++) {
+                qa[z] = e[2 * z];
+                qb[z] = e[2 * z + 1];
+            }
+            var[a] = 1;
+            ident = 0;
+            continue;
+        }
+        if (ident) {
+            for (uint32_t z = 0; z < n; z++) q[2][z] = (int32_t)z;
+            ident = 0;
+        }
         if (!var[a] && !var[b]) {
             const int16_t *e = st->t + 2 * ((size_t)(cst[a] - st->lo_a) * (size_t)st->len_b +
                                             (size_t)(cst[b] - st->lo_b));
@@ -772,6 +796,8 @@ static void ray_minv(const minv_plan *mp, uint32_t n, int32_t i, int32_t j, int3
         }
         var[a] = var[b] = 1;
     }
+    if (ident)
+        for (uint32_t z = 0; z < n; z++) q[2][z] = (int32_t)z;
     for (int a = 0; a < 2; a++)
         if (!var[a])
             for (uint32_t z = 0; z < n; z++) q[a][z] = cst[a];
