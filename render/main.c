@@ -313,8 +313,8 @@ static int run_all(const opts *o, run *r)
             r->cv.lut_color[v] = cls_color(v);
         }
     }
-    /* the occupancy of the classified volume's cells (trilinear variants): view-independent */
-    if (warp_trilinear(o->alg)) r->occ = warp_occupancy(&r->cv);
+    /* the occupancy of the classified volume's cells: view-independent */
+    r->occ = warp_occupancy(&r->cv);
     view_init(&r->vw, n, o->view[0], o->view[1], o->view[2]);
     int oct = warp_octree(o->alg);
     double t1 = now_ms(), c1 = cpu_ms();

@@ -480,6 +480,14 @@ static inline void sample_cell(const smp_ctx *X, int32_t q0, int32_t q1, int32_t
             *a = *c = 0.0f;
             return;
         }
+        uint32_t x = (uint32_t)q0, y = (uint32_t)q1, z = (uint32_t)q2, nb = n >> 3;
+        if (X->occ && x < n - 1 && y < n - 1 && z < n - 1 &&
+            !(X->occ[(((size_t)(z >> 3) * nb + (y >> 3)) * nb + (x >> 3)) * 8 + (z & 7)] >>
+                  ((y & 7) * 8 + (x & 7)) & 1)) {
+            /* voxel q is a corner of interior cell q, which has no opacity */
+            *a = *c = 0.0f;
+            return;
+        }
         size_t i = vol_index(n, (uint32_t)q0, (uint32_t)q1, (uint32_t)q2);
         if (!cv->alpha) {
             *a = X->lut2[2 * cv->v[i]];
@@ -546,7 +554,10 @@ static uint32_t ray_pes(const lay_t *l, const uint32_t sh[3], int32_t *q[3], uin
             v = _mm_min_epi16(_mm_max_epi16(v, zero), vhi);
             b[a] = _mm_srl_epi16(v, _mm_cvtsi32_si128((int)sh[a]));
         }
-        outside += (uint32_t)__builtin_popcount((unsigned)_mm_movemask_epi8(out)) / 2;
+        uint32_t mm = (uint32_t)_mm_movemask_epi8(out) & 0x5555u; /* one bit per lane */
+        mm = (mm & 0x3333u) + (mm >> 2 & 0x3333u);
+        mm = (mm & 0x0f0fu) + (mm >> 4 & 0x0f0fu);
+        outside += (mm & 0xffu) + (mm >> 8);
         __m128i px = _mm_add_epi16(_mm_sll_epi16(b[0], czx), _mm_and_si128(b[2], zmask));
         __m128i py = _mm_add_epi16(_mm_sll_epi16(b[1], czy), _mm_srl_epi16(b[2], czx));
         _mm_storeu_si128((__m128i *)(void *)(pe + z), _mm_add_epi16(_mm_sll_epi16(py, cgx), px));
@@ -883,7 +894,19 @@ static uint8_t ray_pixel(const smp_ctx *X, const lay_t *l, const uint16_t *src,
                 a = na[h];
                 c = nc[h];
             }
-            if (a != 0) add_sample(precomposite ? &run : &g, a, c);
+            if (a == 0) continue;
+            if (precomposite) {
+                add_sample(&run, a, c);
+                continue;
+            }
+            add_sample(&g, a, c);
+            /* the pixel may be decided within the segment: the segments before, then g */
+            seg t = acc;
+            over(&t, &g);
+            if (k + 1 < bz || z + 1 < (k + 1) * len) {
+                if (fabs(1 - t.a) * 1.01 + 1e-6 < 0.5 / 255 && pixel_decided(&t, &pix))
+                    return pix;
+            }
         }
         if (precomposite && run_src != WARP_NO_SRC) over(&g, &run);
         sg[k] = g;

@@ -235,9 +235,12 @@ static void test_frame_equals_reference(void **state)
     vol_t vol;
     assert_int_equal(vol_phantom("head", 32, &vol), 0);
     for (size_t i = 0; i < (size_t)32 * 32 * 32; i += 7) vol.v[i] = (uint8_t)(i * 13 % 256);
-    cls_tf tf = cls_tf_default();
+    /* the default transfer function, and a nearly opaque one with shading, whose rays the
+     * one-pass renderer stops sampling early (the pixels must not change) */
+    cls_tf tfs[2] = { cls_tf_default(), { 5, 40, 0.95, 1 } };
     static const double views[][3] = { { 30, 20, 10 }, { 0, 0, 0 }, { 90, 180, -45 },
                                        { -20, 45, 5 } };
+    for (int ti = 0; ti < 2; ti++)
     for (int vi = 0; vi < 4; vi++)
         for (int alg = 0; alg < 4; alg++)
             for (int lb = 0; lb < 2; lb++)
@@ -249,7 +252,9 @@ static void test_frame_equals_reference(void **state)
                         lay_t l;
                         oct_set o;
                         bal_plan plan;
-                        cls_classify(&vol, &tf, &cv);
+                        const cls_tf *tf = &tfs[ti];
+                        if (ti && tables) continue; /* shading needs the N³ arrays */
+                        cls_classify(&vol, tf, &cv);
                         view_init(&vw, 32, views[vi][0], views[vi][1], views[vi][2]);
                         assert_int_equal(lay_init(&l, 32, 1024), 0);
                         int oct = warp_octree((warp_alg)alg);
@@ -271,8 +276,11 @@ static void test_frame_equals_reference(void **state)
                             tv.alpha = tv.color = NULL;
                             tv.v = vol.v;
                         }
-                        warp_frame(&tv, &vw, &l, (warp_alg)alg, oct ? &o : NULL,
-                                   oct ? &plan : NULL, pc, fi, &fs, &fc, &ff);
+                        /* warp_frame, or with the occupancy built beforehand */
+                        uint64_t *occ = (vi & 1) ? warp_occupancy(&tv) : NULL;
+                        warp_frame_occ(&tv, &vw, &l, (warp_alg)alg, oct ? &o : NULL,
+                                       oct ? &plan : NULL, pc, occ, fi, &fs, &fc, &ff);
+                        free(occ);
                         assert_memory_equal(ri, fi, sizeof ri);
                         assert_int_equal(rs.samples, fs.samples);
                         assert_int_equal(rs.delivered, fs.delivered);
