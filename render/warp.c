@@ -1074,6 +1074,7 @@ void warp_frame_occ(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_al
                                                    precomposite, sg);
                 continue;
             }
+            int32_t in = (int32_t)n;
             for (uint32_t z = 0; z < n; z++) {
                 int32_t q[3] = { qx[z], qy[z], qz[z] };
                 int inside = (uint32_t)q[0] < n && (uint32_t)q[1] < n && (uint32_t)q[2] < n;
@@ -1097,7 +1098,10 @@ void warp_frame_occ(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_al
                     /* a margin processor, only where its sample reads a non-empty voxel: the
                      * PE of the nearest block, the contract's sample */
                     int32_t cell[3] = { cq[0][z], cq[1][z], cq[2][z] };
-                    if (!oct_cell_nonempty(o, tri, cell)) {
+                    /* a cell with no corner inside the cube reads no voxel: empty */
+                    int32_t lo = tri ? -1 : 0;
+                    if (cell[0] < lo || cell[1] < lo || cell[2] < lo || cell[0] >= in ||
+                        cell[1] >= in || cell[2] >= in || !oct_cell_nonempty(o, tri, cell)) {
                         /* a margin sample over empty space (margin_pass) */
                         src[z] = WARP_NO_SRC;
                         how[z] = HOW_NONE;
