@@ -27,7 +27,7 @@ CFLAGS  := -std=c11 $(OPT) $(SAN) $(WARN) -D_POSIX_C_SOURCE=200809L -Iinclude -M
 LDLIBS  := $(shell pkg-config --libs libpng 2>/dev/null || echo -lpng) $(NIFTI_LIBS) -lz -lzstd -lm -pthread
 TESTLIBS := -lcmocka
 
-LIB_SRC  := $(filter-out %/main.c,$(wildcard sim/*.c render/*.c render/gen/*.c))
+LIB_SRC  := $(filter-out %/main.c sim/mpi_%.c,$(wildcard sim/*.c render/*.c render/gen/*.c))
 LIB_OBJ  := $(LIB_SRC:%.c=$(BUILD)/%.o)
 LIB      := $(BUILD)/libmp2.a
 FMT_SRC  := sim/isa.c sim/util.c sim/program.c sim/trace.c sim/pmem.c sim/profile.c sim/config.c \
@@ -39,8 +39,24 @@ PROGS    := $(BIN)/mp2sim $(BIN)/pwarp $(BIN)/tinspect
 TEST_SRC := $(wildcard tests/test_*.c)
 TESTS    := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 
-.PHONY: all test asan clean run traces bench paper data fuzz fuzz-build isadoc
-all: $(PROGS)
+# bin/mp2sim-mpi: the PE array over MPI ranks (Open MPI's mpicc); `make all` builds it when
+# mpicc is installed.
+MPICC    ?= mpicc
+MPI_PROG := $(if $(shell command -v $(MPICC) 2>/dev/null),$(BIN)/mp2sim-mpi)
+MPI_SRC  := sim/mpi_main.c sim/mpi_net.c
+MPI_OBJ  := $(MPI_SRC:%.c=$(BUILD)/mpi/%.o)
+
+.PHONY: all test asan clean run traces bench paper data fuzz fuzz-build isadoc mpi
+all: $(PROGS) $(MPI_PROG)
+mpi: $(BIN)/mp2sim-mpi
+
+$(BUILD)/mpi/%.o: %.c
+	@mkdir -p $(dir $@)
+	OMPI_CC=$(CC) $(MPICC) $(CFLAGS) -c -o $@ $<
+
+$(BIN)/mp2sim-mpi: $(MPI_OBJ) $(LIB)
+	@mkdir -p $(BIN)
+	OMPI_CC=$(CC) $(MPICC) $(CFLAGS) -o $@ $^ $(LDLIBS)
 
 $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)
@@ -82,7 +98,7 @@ $(BUILD)/tests/pngstat: $(BUILD)/tests/pngstat.o
 # With clang installed, every fuzz target also runs for FUZZ_TEST_SECONDS on its corpus
 # (0 skips them; make asan does).
 FUZZ_TEST_SECONDS ?= 3
-test: $(PROGS) $(TESTS) $(BUILD)/tests/pngstat
+test: $(PROGS) $(MPI_PROG) $(TESTS) $(BUILD)/tests/pngstat
 	@BIN=$(BIN) BUILD=$(BUILD) PNGSTAT=$(BUILD)/tests/pngstat tools/run-tests.sh $(TESTS)
 	@if [ "$(FUZZ_TEST_SECONDS)" = 0 ]; then :; \
 	elif command -v clang >/dev/null 2>&1; then \

@@ -354,20 +354,25 @@ int eng_flush(mp2_sim *s)
         nact += ch->lx.nact;
         div0 += ch->lx.div0;
     }
-    for (uint32_t k = 0; k < kf; k++) {
-        uint32_t active = 0;
-        for (unsigned t = 0; t < e->run_threads; t++)
-            active += e->act[(size_t)t * e->cap + k];
-        sim_account_plural(s, e->b[k].pc, e->b[k].in, e->cyc[k], active, NULL);
+    for (uint32_t k = 0; k < kf; k++)
+        for (unsigned t = 1; t < e->run_threads; t++)
+            e->act[k] += e->act[(size_t)t * e->cap + k];
+    /* split over processes: the machine's counts and first fault */
+    const uint32_t kg = s->par ? s->par->flush(s, e->act, e->n, kf) : kf;
+    for (uint32_t k = 0; k < kg; k++) {
+        sim_account_plural(s, e->b[k].pc, e->b[k].in, e->cyc[k], e->act[k], NULL);
         enable |= pe_is_enable((mp2_opcode)e->b[k].in->op);
     }
     const uint32_t n = e->n;
     e->n = 0;
-    if (kf < n) {
+    if (kg < n) {
         e->counts_valid = 0;
         e->flushing = 1;
-        s->acu.pc = e->b[kf].pc;
-        pe_lane_fault(s, &first[cf].lx);
+        s->acu.pc = e->b[kg].pc;
+        if (kf == kg)
+            pe_lane_fault(s, &first[cf].lx);
+        if (s->par)
+            s->par->agree(s, kf == kg ? -1 : 0);
         e->flushing = 0;
         return -1;
     }

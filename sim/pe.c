@@ -51,22 +51,28 @@ static uint8_t *map_pmem(uint32_t pes, uint32_t cap, size_t *stride, size_t *all
 
 void pe_init(mp2_pe *pe, const mp2_machine *m, uint32_t cap)
 {
+    pe_init_range(pe, m, cap, 0, m->pes);
+}
+
+void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t cap, uint32_t base, uint32_t pes)
+{
     memset(pe, 0, sizeof *pe);
-    pe->pes = m->pes;
+    pe->pes = pes;
+    pe->base = base;
     pe->nx = m->nxproc;
-    pe->ny = m->nyproc;
+    pe->ny = pes / m->nxproc;
     pe->pmem_bytes = m->pmem_bytes;
-    pe->reg = mp2_calloc((size_t)MP2_NREGS * m->pes, sizeof *pe->reg);
+    pe->reg = mp2_calloc((size_t)MP2_NREGS * pes, sizeof *pe->reg);
     cap = (cap + 255) / 256 * 256;
     pe->cap = cap < 256 ? 256 : cap > m->pmem_bytes ? m->pmem_bytes : cap;
-    pe->pmem = map_pmem(m->pes, pe->cap, &pe->stride, &pe->pmem_alloc);
-    pe->active = mp2_malloc(m->pes);
-    pe->mask = mp2_malloc((size_t)m->pes * sizeof *pe->mask);
-    for (uint32_t p = 0; p < m->pes; p++)
+    pe->pmem = map_pmem(pes, pe->cap, &pe->stride, &pe->pmem_alloc);
+    pe->active = mp2_malloc(pes);
+    pe->mask = mp2_malloc((size_t)pes * sizeof *pe->mask);
+    for (uint32_t p = 0; p < pes; p++)
         pe->mask[p] = 0xffffffffu;
     /* calloc: levels never pushed are never backed by host memory */
-    pe->saved = mp2_calloc((size_t)MP2_ENABLE_DEPTH * m->pes, sizeof *pe->saved);
-    pe->hw = mp2_calloc(m->pes, sizeof *pe->hw);
+    pe->saved = mp2_calloc((size_t)MP2_ENABLE_DEPTH * pes, sizeof *pe->saved);
+    pe->hw = mp2_calloc(pes, sizeof *pe->hw);
     pe_update_mask(pe);
 }
 
@@ -291,9 +297,9 @@ BCAST(lis)
 #define IDENT(name, expr)                                                                     \
     KERNEL(name)                                                                              \
     {                                                                                         \
-        const uint32_t nx = pe->nx;                                                           \
+        const uint32_t nx = pe->nx, base = pe->base;                                          \
         (void)nx;                                                                             \
-        EW_LOOP(const uint32_t p = q0 + i, NOLOAD, expr)                                      \
+        EW_LOOP(const uint32_t p = base + q0 + i, NOLOAD, expr)                               \
     }
 IDENT(iproc, p)
 IDENT(ixproc, p % nx)
@@ -438,7 +444,7 @@ KERNEL(ftoi)
 static int mem_fault(mp2_sim *s, uint32_t p, uint32_t addr, unsigned width)
 {
     return sim_fault(s, "PE %u: %u-byte access at address %u is outside PE memory (%u bytes)",
-                     p, width, addr, s->pe.pmem_bytes);
+                     s->pe.base + p, width, addr, s->pe.pmem_bytes);
 }
 
 static uint32_t first_active(const mp2_pe *pe)

@@ -253,6 +253,12 @@ static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *
     return rounds;
 }
 
+uint64_t rtr_rounds(mp2_net *n, const uint32_t *target, const uint8_t *active,
+                    mp2_netstats *st)
+{
+    return route_rounds(n, target, active, st);
+}
+
 /* Cycles of an operation: cost.<class> + rounds x (setup + clocks for the message bits). */
 static uint64_t charge_bits(mp2_net *n, mp2_class cls, uint64_t rounds, uint32_t words,
                             uint32_t bits, mp2_netstats *st)

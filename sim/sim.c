@@ -103,8 +103,24 @@ int sim_stream_image(mp2_sim *s)
     return 0;
 }
 
+static int init_part(mp2_sim *s, const mp2_machine *m, const mp2_program *p,
+                     const mp2_pmem_image *img, int timeline, uint32_t base, uint32_t pes);
+
 int sim_init(mp2_sim *s, const mp2_machine *m, const mp2_program *p, const mp2_pmem_image *img,
              int timeline)
+{
+    return init_part(s, m, p, img, timeline, 0, m->pes);
+}
+
+int sim_init_range(mp2_sim *s, const mp2_machine *m, const mp2_program *p, int timeline,
+                   uint32_t base, uint32_t pes)
+{
+    MP2_ASSERT(pes > 0 && pes % m->nxproc == 0 && base % m->nxproc == 0 && base + pes <= m->pes);
+    return init_part(s, m, p, NULL, timeline, base, pes);
+}
+
+static int init_part(mp2_sim *s, const mp2_machine *m, const mp2_program *p,
+                     const mp2_pmem_image *img, int timeline, uint32_t base, uint32_t pes)
 {
     memset(s, 0, sizeof *s);
     if (sim_check_program(m, p) != 0)
@@ -119,7 +135,7 @@ int sim_init(mp2_sim *s, const mp2_machine *m, const mp2_program *p, const mp2_p
     }
     /* the whole PE memory and the registers must fit in the host's memory */
     long pages = sysconf(_SC_PHYS_PAGES), psize = sysconf(_SC_PAGESIZE);
-    uint64_t need = (uint64_t)m->pes * ((uint64_t)m->pmem_bytes + 4ull * MP2_NREGS * 2 + 16);
+    uint64_t need = (uint64_t)pes * ((uint64_t)m->pmem_bytes + 4ull * MP2_NREGS * 2 + 16);
     if (pages > 0 && psize > 0 && need > (uint64_t)pages * (uint64_t)psize)
         return mp2_error("machine %s: %u PEs x %u bytes of PMEM need %.1f GiB; this host has "
                          "%.1f GiB of memory", m->name, m->pes, m->pmem_bytes,
@@ -135,12 +151,12 @@ int sim_init(mp2_sim *s, const mp2_machine *m, const mp2_program *p, const mp2_p
         cap = img->bytes;
     if (!img && p->pmem.present && p->pmem.bytes > cap)
         cap = p->pmem.bytes; /* streamed in by sim_stream_image */
-    pe_init(&s->pe, m, cap);
+    pe_init_range(&s->pe, m, cap, base, pes);
     if (img) {
         pe_load_image(&s->pe, img->data, img->pes, img->bytes);
         s->st.pmem_image_bytes = img->bytes;
     }
-    s->net = net_new(m);
+    s->net = pes == m->pes ? net_new(m) : NULL;
     stats_init(&s->st, (uint32_t)p->n, (uint32_t)p->nnames);
     if (img)
         s->st.pmem_image_bytes = img->bytes;
@@ -224,7 +240,7 @@ static void progress_line(mp2_sim *s, uint64_t t, double now, const char *end)
     mp2_progress *pg = s->progress;
     double host = now - pg->t0;
     const char *region = s->nrtime ? s->prog->names[s->rtime[s->nrtime - 1].region] : "-";
-    double pei = host > 0 ? (double)s->st.plural * s->pe.pes / host : 0;
+    double pei = host > 0 ? (double)s->st.plural * s->m->pes / host : 0;
     fprintf(stderr, "\rmp2sim: %.3f ms simulated, region %.24s, %.3g PE-instructions/s, "
                     "%.1f s host%s",
             (double)t * machine_cycle_seconds(s->m) * 1e3, region, pei, host, end);
@@ -367,7 +383,7 @@ void sim_account_plural(mp2_sim *s, uint32_t pc, const mp2_insn *in, uint64_t cy
                         uint32_t active, const mp2_netstats *before)
 {
     mp2_stats *st = &s->st;
-    const uint32_t P = s->pe.pes;
+    const uint32_t P = s->m->pes;
     const mp2_opinfo *oi = &mp2_ops[in->op];
     uint64_t masked = cycles * (uint64_t)(P - active);
     uint64_t comm = 0;
@@ -439,6 +455,12 @@ static int issue_marker(mp2_sim *s, const mp2_insn *in, uint64_t t)
     return 0;
 }
 
+/* The machine's active PEs (those of every process when the array is split). */
+static uint32_t machine_active(mp2_sim *s)
+{
+    return s->par ? s->par->active(s) : s->pe.nactive;
+}
+
 /* Fetch, execute and issue one instruction at time t. */
 static int acu_step(mp2_sim *s, uint64_t t)
 {
@@ -503,8 +525,11 @@ static int acu_step(mp2_sim *s, uint64_t t)
         } else {
             if (eng_flush(s) != 0)
                 return -1;
-            active = s->pe.nactive;
-            if (pe_exec_full(s, &b) != 0)
+            active = machine_active(s);
+            int rc = pe_exec_full(s, &b);
+            if (s->par)
+                rc = s->par->agree(s, rc);
+            if (rc != 0)
                 return -1;
             sim_account_plural(s, pc, in, cycles, active, NULL);
             if (pe_is_enable((mp2_opcode)in->op))
@@ -513,7 +538,7 @@ static int acu_step(mp2_sim *s, uint64_t t)
     } else {
         if (eng_flush(s) != 0) /* a network instruction: a synchronisation point */
             return -1;
-        active = s->pe.nactive;
+        active = machine_active(s);
         mp2_netstats before;
         int net = oi->unit != UNIT_PE;
         if (net)
@@ -522,7 +547,11 @@ static int acu_step(mp2_sim *s, uint64_t t)
         int mask_op = s->pe_work && oi->cls == CLASS_ENABLE;
         if (mask_op)
             work_flush(s, pre); /* this instruction ran on the E-bits it is about to change */
-        if (mp2_exec[in->op](s, in, &cycles) != 0)
+        int rc = s->par && net ? s->par->net_exec(s, in, &cycles)
+                               : mp2_exec[in->op](s, in, &cycles);
+        if (s->par && !net)
+            rc = s->par->agree(s, rc);
+        if (rc != 0)
             return -1;
         if (s->pe_work)
             s->work_pending += mask_op ? cycles - pre : cycles;
@@ -578,6 +607,7 @@ int sim_run(mp2_sim *s)
     if (s->pe_work)
         work_flush(s, 0);
     s->st.div_by_zero += s->pe.div_by_zero;
+    s->pe_div0 += s->pe.div_by_zero;
     s->pe.div_by_zero = 0;
     /* PMEM high water */
     uint64_t sum = 0;
@@ -610,6 +640,11 @@ uint8_t *sim_frame(mp2_sim *s, uint32_t *w, uint32_t *h)
     for (uint32_t y = 0; y < o->height; y++)
         for (uint32_t x = 0; x < o->width; x++) {
             uint32_t p = (y / o->tile_h) * sy * s->pe.nx + (x / o->tile_w) * sx;
+            if (p - s->pe.base >= s->pe.pes) { /* held by another process */
+                pix[(size_t)y * o->width + x] = 0;
+                continue;
+            }
+            p -= s->pe.base;
             size_t a = o->addr + ((size_t)(y % o->tile_h) * o->tile_w + x % o->tile_w) * px;
             const uint8_t *q = s->pe.pmem + (size_t)p * s->pe.stride + a;
             uint8_t v;

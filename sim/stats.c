@@ -98,7 +98,7 @@ static double meta_voxels(const mp2_program *p)
 void stats_print_summary(const mp2_sim *s, FILE *fp)
 {
     const mp2_stats *st = &s->st;
-    const uint32_t P = s->pe.pes;
+    const uint32_t P = s->m->pes;
     double sim_s = (double)st->cycles * machine_cycle_seconds(s->m);
     fprintf(fp, "mp2sim: %s on %s (%u PEs, %ux%u, %.6g MHz)\n", s->prog->path, s->m->name, P,
             s->m->nxproc, s->m->nyproc, s->m->clock_mhz);
@@ -171,7 +171,7 @@ static void jdbl(FILE *fp, int indent, const char *k, double v, int more)
 int stats_write_json(const mp2_sim *s, const char *path)
 {
     const mp2_stats *st = &s->st;
-    const uint32_t P = s->pe.pes;
+    const uint32_t P = s->m->pes;
     mp2_outfile o;
     if (mp2_out_open(&o, path) != 0)
         return -1;
@@ -273,9 +273,10 @@ int stats_write_json(const mp2_sim *s, const char *path)
     fprintf(fp, "  },\n");
     double pei = st->host_seconds > 0 ? (double)st->plural * P / st->host_seconds : 0;
     fprintf(fp, "  \"host\": {\"seconds\": %.6f, \"cpu_seconds\": %.6f, \"threads\": %u, "
-            "\"pe_instructions_per_second\": %.6g, \"slowdown\": %.6g}\n}\n",
+            "\"pe_instructions_per_second\": %.6g, \"slowdown\": %.6g%s%s}\n}\n",
             st->host_seconds, st->host_cpu_seconds, st->host_threads, pei,
-            sim_s > 0 ? st->host_seconds / sim_s : 0.0);
+            sim_s > 0 ? st->host_seconds / sim_s : 0.0, st->host_extra ? ", " : "",
+            st->host_extra ? st->host_extra : "");
     return mp2_out_commit(&o);
 }
 
@@ -322,7 +323,7 @@ int stats_write_timeline(const mp2_sim *s, const char *path)
 
 int stats_write_profile(const mp2_sim *s, const char *path)
 {
-    mp2_profmeta h = {s->m->name, s->pe.pes, s->st.cycles, s->m->clock_mhz};
+    mp2_profmeta h = {s->m->name, s->m->pes, s->st.cycles, s->m->clock_mhz};
     return prof_write(path, s->prog, &h, s->st.pc);
 }
 

@@ -79,6 +79,11 @@ int rtr_load(mp2_net *n, const uint8_t *pmem, uint32_t pmem_bytes, size_t stride
              const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
              mp2_netstats *st);
 
+/* The arbitration alone: the rounds of one request per active PE p to PE target[p] (every
+ * target < pes), conflicts added to st (used where the array is split over processes). */
+uint64_t rtr_rounds(mp2_net *n, const uint32_t *target, const uint8_t *active,
+                    mp2_netstats *st);
+
 /* Reductions over the active PEs to one ACU value (results for an empty set as in isa.def).
  * op is one of OP_gor, OP_radd, OP_raddf, OP_rmax, OP_rmaxf, OP_rmin, OP_rminf, OP_count,
  * OP_first.  Returns the value; *cycles gets the tree latency. */

@@ -13,7 +13,9 @@
 enum { MP2_ENABLE_DEPTH = 64 };
 
 typedef struct mp2_pe {
-    uint32_t pes;          /* number of PEs */
+    uint32_t pes;          /* number of PEs held here */
+    uint32_t base;         /* machine number of PE 0 held here (0 unless the array is split
+                              over processes: sim/mpi_net.c) */
     uint32_t nx, ny;       /* grid: PE p sits at column p % nx, row p / nx */
     uint32_t pmem_bytes;   /* bytes of PMEM per PE */
     uint32_t *reg;         /* register columns: r of PE p at reg[r * pes + p] */
@@ -65,6 +67,8 @@ int pe_is_enable(mp2_opcode op);
 
 /* Allocate for machine m; every PE active, registers and memory zero. */
 void pe_init(mp2_pe *pe, const mp2_machine *m, uint32_t cap);
+/* The same for the pes PEs from machine PE base on (whole rows). */
+void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t cap, uint32_t base, uint32_t pes);
 /* Make bytes [0, end) of every PE's memory addressable on the host (end <= pmem_bytes). */
 void pe_ensure(mp2_pe *pe, uint64_t end);
 void pe_free(mp2_pe *pe);

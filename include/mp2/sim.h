@@ -43,6 +43,26 @@ typedef struct mp2_rframe {
 enum { MP2_REGION_DEPTH = 256, MP2_FAULT_MSG = 512 };
 
 struct mp2_engine;
+struct mp2_sim;
+
+/* The PE array split over several processes (bin/mp2sim-mpi, sim/mpi_net.c): each holds a
+ * range of whole PE rows (mp2_pe.base on) and runs the same ACU; these calls make what the
+ * ACU sees the machine's.  NULL in one process. */
+typedef struct mp2_par {
+    void *ctx;
+    /* a network instruction (XNET, ROUTER, REDUCE unit) over the whole machine */
+    int (*net_exec)(struct mp2_sim *s, const mp2_insn *in, uint64_t *cycles);
+    /* the machine's active PEs now */
+    uint32_t (*active)(struct mp2_sim *s);
+    /* after a held run of n instructions of which the first kf ran here (kf < n: the range
+     * here faulted at instruction kf): act[k] becomes the machine's active PEs of
+     * instruction k for k below the returned value, the machine's first faulting
+     * instruction (n if none) */
+    uint32_t (*flush)(struct mp2_sim *s, uint32_t *act, uint32_t n, uint32_t kf);
+    /* a PE instruction done (rc 0 or -1 after sim_fault here): the machine's result, with the
+     * fault of the lowest PE in s->fault */
+    int (*agree)(struct mp2_sim *s, int rc);
+} mp2_par;
 
 typedef struct mp2_sim {
     const mp2_machine *m;
@@ -75,6 +95,8 @@ typedef struct mp2_sim {
     uint64_t work_pending;
     /* progress (sim_progress_on): a line on stderr a few times a second */
     struct mp2_progress *progress;
+    const mp2_par *par;      /* the array split over processes; NULL: all PEs here */
+    uint64_t pe_div0;        /* integer divisions by zero of the PEs held here (end of run) */
 } mp2_sim;
 
 /* Set up machine m to run program p with initial memory img (may be NULL).  The image must
@@ -82,6 +104,10 @@ typedef struct mp2_sim {
  * bad input). */
 int sim_init(mp2_sim *s, const mp2_machine *m, const mp2_program *p, const mp2_pmem_image *img,
              int timeline);
+/* The same holding only the pes PEs from machine PE base on (whole rows; no image; s->net is
+ * NULL when they are not all of them): the state of one process of bin/mp2sim-mpi. */
+int sim_init_range(mp2_sim *s, const mp2_machine *m, const mp2_program *p, int timeline,
+                   uint32_t base, uint32_t pes);
 /* After sim_init with img NULL: read the trace's .pmem image straight into PE memory, with
  * the checks of trace_load_pmem (used by bin/mp2sim: no second copy of a large image).
  * 0 or -1 after one error line. */
@@ -107,7 +133,8 @@ void sim_free(mp2_sim *s);
  * file, line and pc in front.  Returns -1. */
 int sim_fault(mp2_sim *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 
-/* The frame buffer named by the program's .output, as 8-bit grey (malloc'd w*h). */
+/* The frame buffer named by the program's .output, as 8-bit grey (malloc'd w*h); pixels of
+ * PEs not held here are 0. */
 uint8_t *sim_frame(mp2_sim *s, uint32_t *w, uint32_t *h);
 /* The end state as an image (memory up to the highest byte any PE touched or the initial
  * image size, registers, ACU registers).  Free with pmem_free. */

@@ -83,6 +83,7 @@ typedef struct mp2_stats {
     double host_seconds;
     double host_cpu_seconds;   /* CPU time of the run, every host thread */
     unsigned host_threads;
+    const char *host_extra;    /* more members of the "host" object (JSON text), or NULL */
 } mp2_stats;
 
 void stats_init(mp2_stats *st, uint32_t npc, uint32_t nregion);

@@ -1,0 +1,477 @@
+/* mpi_main.c — bin/mp2sim-mpi: bin/mp2sim with the PE array split over MPI ranks (Open MPI).
+ *   mpirun -np K bin/mp2sim-mpi TRACE [the options of mp2sim]
+ * Rank r holds PEs [r P/K, (r+1) P/K) of the P-PE machine (whole rows) and only their
+ * registers and memory; every rank runs the ACU; sim/mpi_net.c makes the networks and the
+ * counts the machine's, so every simulated number is the one bin/mp2sim gives.  Rank 0
+ * writes the outputs (the image, the per-PE table and the dump gathered to it), after a run
+ * that halted, together; the stats' "host" object gets the ranks, their seconds in MPI calls
+ * and their peak memory.  Exit status as mp2sim's, the same on every rank. */
+#include <mpi.h>
+#include <fcntl.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/resource.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "mp2/profile.h"
+#include "mp2/sim.h"
+#include "mp2/util.h"
+#include "mpi_net.h"
+
+static const char usage[] =
+    "usage: mpirun -np K mp2sim-mpi [--machine CFG] TRACE [--stats F.json] [--profile F.prof]\n"
+    "                         [--timeline F.json] [--image F.png] [--dump F.pmem] [--pe-stats F.tsv]\n"
+    "                         [--progress] [--quiet]\n"
+    "  --machine CFG   machine config (sim/configs/*.cfg); default: the built-in spec MP-2\n"
+    "                  with the trace's .machine pes (1K, 2K, 4K, 8K or 16K; others need\n"
+    "                  --machine), else the 16K spec machine\n"
+    "  --stats F       counters as JSON (deterministic but for its \"host\" object)\n"
+    "  --profile F     per-instruction profile, TSV (tinspect annotate / hot read it)\n"
+    "  --timeline F    Chrome trace-event JSON: regions as spans, active PEs as a counter\n"
+    "  --image F       the trace's .output frame buffer as an 8-bit grey PNG, after halt\n"
+    "  --dump F        end state: PMEM, PE registers and ACU registers, .pmem format\n"
+    "  --pe-stats F    per-PE table, TSV: PMEM high water and enabled cycles of every PE\n"
+    "  --progress      a progress line on stderr a few times a second (simulated ms, region,\n"
+    "                  PE-instructions/s, host seconds); on by default when stderr is a\n"
+    "                  terminal and --quiet is not given\n"
+    "  --quiet         no summary on stdout (and no progress unless --progress)\n"
+    "  --max-cycles N  stop with a fault (exit 3) past N simulated cycles; default 1e10\n"
+    "                  (13 simulated minutes), 0 for no limit (decimal or 0x hex)\n"
+    "  --threads N     host threads for the PE array, 1..256 (default: the cores online)\n"
+    "  --engine E      blocked (default: runs of PE instructions range by range of PEs)\n"
+    "                  or plain (each instruction on all PEs at once); same results\n"
+    "  --block N       PEs per range of the blocked engine, 1..1048576 (default 256)\n"
+    "Output paths are checked before the run (exit 2); the outputs appear together, only\n"
+    "after a run that halted.  An output (stdout too) that cannot be written: exit 1.\n"
+    "The PE array is split over the K ranks by whole rows: K must divide the machine's rows\n"
+    "and give every rank a power-of-two number of PEs (else exit 2).  Every result is the\n"
+    "one bin/mp2sim gives; rank 0 writes the outputs.\n"
+    "exit status: 0 halted, 1 internal error, 2 bad input, 3 simulated fault\n";
+
+static double now_seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+static double cpu_seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+static int finish(int status)
+{
+    MPI_Finalize();
+    return status;
+}
+
+/* The same status on every rank: rank 0's if it is worse. */
+static int agree_status(int status)
+{
+    int all = status;
+    MPI_Allreduce(&status, &all, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);
+    return all;
+}
+
+/* ---- the image's bytes of this rank's PEs into PE memory; the rest into scratch ---- */
+
+enum { SCRATCH = 1 << 18 };
+
+typedef struct range_place {
+    mp2_pe *pe;
+    size_t bytes;
+    uint8_t *scratch;
+} range_place;
+
+static uint8_t *place_range(void *ctx, size_t off, size_t *room)
+{
+    range_place *rp = ctx;
+    const size_t pe = off / rp->bytes, a = off % rp->bytes;
+    const size_t lo = rp->pe->base, hi = lo + rp->pe->pes;
+    if (pe >= lo && pe < hi) {
+        *room = rp->bytes - a;
+        return rp->pe->pmem + (pe - lo) * rp->pe->stride + a;
+    }
+    size_t left = pe < lo ? lo * rp->bytes - off : SCRATCH;
+    *room = left < SCRATCH ? left : SCRATCH;
+    return rp->scratch;
+}
+
+static int load_range(mp2_sim *s)
+{
+    const mp2_program *p = s->prog;
+    if (p->pmem.bytes == 0) {
+        s->st.pmem_image_bytes = 0;
+        return 0;
+    }
+    pe_populate(&s->pe, p->pmem.bytes);
+    range_place rp = {&s->pe, p->pmem.bytes, mp2_malloc(SCRATCH)};
+    int rc = trace_place_pmem(p, place_range, &rp);
+    free(rp.scratch);
+    if (rc != 0)
+        return -1;
+    s->st.pmem_image_bytes = p->pmem.bytes;
+    return 0;
+}
+
+/* ---- the machine's numbers from the ranks' PEs ---- */
+
+/* PMEM high water and divisions by zero over every rank, as sim_run computes them. */
+static void combine_pe_counts(mp2_sim *s, mpi_ctx *c)
+{
+    const mp2_pe *pe = &s->pe;
+    uint64_t sum = 0, touched = 0;
+    struct { int v, i; } best = {0, (int)pe->base}, gbest;
+    for (uint32_t p = 0; p < pe->pes; p++) {
+        uint32_t h = pe->hw[p];
+        sum += h;
+        if ((int)h > best.v) {
+            best.v = (int)h;
+            best.i = (int)(pe->base + p);
+        }
+        touched += h > 0;
+    }
+    uint64_t loc[3] = {sum, touched, s->pe_div0}, all[3];
+    double t0 = MPI_Wtime();
+    MPI_Allreduce(loc, all, 3, MPI_UINT64_T, MPI_SUM, MPI_COMM_WORLD);
+    MPI_Allreduce(&best, &gbest, 1, MPI_2INT, MPI_MAXLOC, MPI_COMM_WORLD);
+    mpi_add_seconds(c, MPI_Wtime() - t0);
+    s->st.hw_max = (uint32_t)gbest.v;
+    s->st.hw_max_pe = gbest.v ? (uint32_t)gbest.i : 0;
+    s->st.hw_pes_touched = (uint32_t)all[1];
+    s->st.hw_mean = s->m->pes ? (double)all[0] / s->m->pes : 0;
+    s->st.div_by_zero = s->st.div_by_zero - s->pe_div0 + all[2];
+}
+
+/* The frame: each rank's pixels, OR'd together on rank 0 (malloc'd there, NULL elsewhere). */
+static uint8_t *gather_frame(mp2_sim *s, int rank, uint32_t *w, uint32_t *h)
+{
+    uint8_t *pix = sim_frame(s, w, h);
+    size_t n = (size_t)*w * *h;
+    uint8_t *all = rank == 0 ? mp2_malloc(n) : NULL;
+    MPI_Reduce(pix, all, (int)n, MPI_UINT8_T, MPI_BOR, 0, MPI_COMM_WORLD);
+    free(pix);
+    return all;
+}
+
+/* Gather count items of `bytes` bytes from every rank into all (rank 0). */
+static void gather_blocks(const void *mine, size_t count, size_t bytes, void *all)
+{
+    MPI_Datatype t;
+    MPI_Type_contiguous((int)bytes, MPI_BYTE, &t);
+    MPI_Type_commit(&t);
+    MPI_Gather(mine, (int)count, t, all, (int)count, t, 0, MPI_COMM_WORLD);
+    MPI_Type_free(&t);
+}
+
+/* The end state on rank 0 (memory up to the highest byte any PE touched or the image size;
+ * registers; ACU registers) written as sim_dump writes it. */
+static int dump_gathered(mp2_sim *s, int rank, const char *path)
+{
+    const mp2_pe *pe = &s->pe;
+    const uint32_t P = s->m->pes, n = pe->pes;
+    uint32_t bytes = s->st.pmem_image_bytes > s->st.hw_max ? s->st.pmem_image_bytes : s->st.hw_max;
+    uint8_t *mine = mp2_malloc((size_t)n * bytes + 1);
+    for (uint32_t p = 0; p < n; p++)
+        memcpy(mine + (size_t)p * bytes, pe->pmem + (size_t)p * pe->stride,
+               bytes <= pe->cap ? bytes : pe->cap);
+    if (bytes > pe->cap)
+        for (uint32_t p = 0; p < n; p++)
+            memset(mine + (size_t)p * bytes + pe->cap, 0, bytes - pe->cap);
+    uint8_t *mem = rank == 0 ? mp2_malloc((size_t)P * bytes + 1) : NULL;
+    uint32_t *reg = rank == 0 ? mp2_malloc((size_t)MP2_NREGS * P * sizeof *reg) : NULL;
+    if (bytes)
+        gather_blocks(mine, n, bytes, mem);
+    free(mine);
+    for (uint32_t r = 0; r < MP2_NREGS; r++)
+        MPI_Gather(pe->reg + (size_t)r * n, (int)n, MPI_UINT32_T,
+                   rank == 0 ? reg + (size_t)r * P : NULL, (int)n, MPI_UINT32_T, 0,
+                   MPI_COMM_WORLD);
+    int rc = 0;
+    if (rank == 0)
+        rc = pmem_write_from(path, P, bytes, mem, bytes, NULL, reg, s->acu.s, MP2_PMEM_ZLIB);
+    free(mem);
+    free(reg);
+    return rc;
+}
+
+/* The per-PE table on rank 0: the ranks' high-water marks and enabled cycles gathered. */
+static int pe_stats_gathered(mp2_sim *s, int rank, const char *path)
+{
+    const uint32_t P = s->m->pes, n = s->pe.pes;
+    uint32_t *hw = rank == 0 ? mp2_malloc((size_t)P * sizeof *hw) : NULL;
+    uint64_t *work = rank == 0 ? mp2_malloc((size_t)P * sizeof *work) : NULL;
+    MPI_Gather(s->pe.hw, (int)n, MPI_UINT32_T, hw, (int)n, MPI_UINT32_T, 0, MPI_COMM_WORLD);
+    MPI_Gather(s->pe_work, (int)n, MPI_UINT64_T, work, (int)n, MPI_UINT64_T, 0, MPI_COMM_WORLD);
+    int rc = 0;
+    if (rank == 0) {
+        mp2_sim v = *s; /* a view of the whole machine for the writer */
+        v.pe.pes = P;
+        v.pe.base = 0;
+        v.pe.ny = s->m->nyproc;
+        v.pe.hw = hw;
+        v.pe_work = work;
+        rc = stats_write_pe(&v, path);
+    }
+    free(hw);
+    free(work);
+    return rc;
+}
+
+/* The "host" object's MPI members: ranks, per-rank seconds in MPI calls, CPU seconds and
+ * peak resident memory (rank 0 gets them; NULL elsewhere). */
+static char *host_members(mpi_ctx *c, int rank, int size, double cpu)
+{
+    struct rusage ru;
+    getrusage(RUSAGE_SELF, &ru);
+    double mine[4] = {mpi_seconds(c), cpu, (double)ru.ru_maxrss, (double)mpi_calls(c)};
+    double *all = rank == 0 ? mp2_malloc((size_t)size * 4 * sizeof *all) : NULL;
+    MPI_Gather(mine, 4, MPI_DOUBLE, all, 4, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+    if (rank != 0)
+        return NULL;
+    size_t cap = 256 + (size_t)size * 96, len = 0;
+    char *b = mp2_malloc(cap);
+    static const char *const names[4] = {"mpi_seconds", "rank_cpu_seconds", "rank_max_rss_kib",
+                                         "mpi_calls"};
+    len += (size_t)snprintf(b + len, cap - len, "\"mpi_ranks\": %d", size);
+    for (int k = 0; k < 4; k++) {
+        len += (size_t)snprintf(b + len, cap - len, ", \"%s\": [", names[k]);
+        for (int r = 0; r < size; r++)
+            len += (size_t)snprintf(b + len, cap - len, k == 0 || k == 1 ? "%s%.6f" : "%s%.0f",
+                                    r ? ", " : "", all[4 * r + k]);
+        len += (size_t)snprintf(b + len, cap - len, "]");
+    }
+    free(all);
+    return b;
+}
+
+int main(int argc, char **argv)
+{
+    MPI_Init(&argc, &argv);
+    int rank = 0, size = 1;
+    MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+    MPI_Comm_size(MPI_COMM_WORLD, &size);
+    mp2_set_progname(argv[0]);
+    if (rank != 0) {
+        /* every rank reads the same input and reaches the same verdict: rank 0 says it */
+        int fd = open("/dev/null", O_WRONLY);
+        if (fd >= 0) {
+            dup2(fd, STDOUT_FILENO);
+            dup2(fd, STDERR_FILENO);
+            close(fd);
+        }
+    }
+    const char *machine_path = NULL, *trace_path = NULL, *stats_path = NULL;
+    const char *prof_path = NULL, *tl_path = NULL, *image_path = NULL, *dump_path = NULL;
+    const char *pe_path = NULL;
+    int quiet = 0, progress = 0;
+    unsigned long long max_cycles = 10000000000ull;
+    mp2_engine_opts eo = {0, 0, 0};
+    long ncpu = sysconf(_SC_NPROCESSORS_ONLN) / size;
+    eo.threads = ncpu > 256 ? 256 : ncpu > 0 ? (unsigned)ncpu : 1; /* the cores, shared */
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        const char **opt = NULL;
+        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+            if (rank == 0)
+                fputs(usage, stdout);
+            return finish(rank == 0 && mp2_stdout_check() != 0 ? MP2_EXIT_INTERNAL : MP2_EXIT_OK);
+        } else if (strcmp(a, "--quiet") == 0 || strcmp(a, "-q") == 0) {
+            quiet = 1;
+            continue;
+        } else if (strcmp(a, "--progress") == 0) {
+            progress = 1;
+            continue;
+        } else if (strcmp(a, "--max-cycles") == 0) {
+            uint64_t v;
+            if (i + 1 >= argc || mp2_parse_u64(argv[i + 1], 0, UINT64_MAX, &v) != 0) {
+                mp2_error("--max-cycles %s: expected a number of cycles, 0..%llu (0: no limit)",
+                          i + 1 < argc ? argv[i + 1] : "", (unsigned long long)UINT64_MAX);
+                return finish(MP2_EXIT_INPUT);
+            }
+            max_cycles = v;
+            i++;
+            continue;
+        } else if (strcmp(a, "--threads") == 0 || strcmp(a, "--block") == 0) {
+            const int thr = a[2] == 't';
+            const uint64_t hi = thr ? 256u : 1u << 20;
+            uint64_t v;
+            if (i + 1 >= argc || mp2_parse_u64(argv[i + 1], 1, hi, &v) != 0) {
+                mp2_error(thr ? "%s %s: expected a number of threads, 1..%llu"
+                              : "%s %s: expected a number of PEs, 1..%llu",
+                          a, i + 1 < argc ? argv[i + 1] : "", (unsigned long long)hi);
+                return finish(MP2_EXIT_INPUT);
+            }
+            if (thr)
+                eo.threads = (unsigned)v;
+            else
+                eo.block = (unsigned)v;
+            i++;
+            continue;
+        } else if (strcmp(a, "--engine") == 0) {
+            if (i + 1 >= argc || (strcmp(argv[i + 1], "plain") && strcmp(argv[i + 1], "blocked"))) {
+                mp2_error("--engine %s: expected plain or blocked", i + 1 < argc ? argv[i + 1] : "");
+                return finish(MP2_EXIT_INPUT);
+            }
+            eo.plain = strcmp(argv[++i], "plain") == 0;
+            continue;
+        } else if (strcmp(a, "--machine") == 0) {
+            opt = &machine_path;
+        } else if (strcmp(a, "--stats") == 0) {
+            opt = &stats_path;
+        } else if (strcmp(a, "--profile") == 0) {
+            opt = &prof_path;
+        } else if (strcmp(a, "--timeline") == 0) {
+            opt = &tl_path;
+        } else if (strcmp(a, "--image") == 0) {
+            opt = &image_path;
+        } else if (strcmp(a, "--dump") == 0) {
+            opt = &dump_path;
+        } else if (strcmp(a, "--pe-stats") == 0) {
+            opt = &pe_path;
+        } else if (a[0] == '-' && a[1]) {
+            mp2_error("unknown option '%s' (try --help)", a);
+            return finish(MP2_EXIT_INPUT);
+        } else if (!trace_path) {
+            trace_path = a;
+            continue;
+        } else {
+            mp2_error("more than one trace given ('%s', '%s')", trace_path, a);
+            return finish(MP2_EXIT_INPUT);
+        }
+        if (i + 1 >= argc) {
+            mp2_error("%s needs an argument", a);
+            return finish(MP2_EXIT_INPUT);
+        }
+        *opt = argv[++i];
+    }
+    if (!trace_path) {
+        if (rank == 0)
+            fputs(usage, stderr);
+        return finish(MP2_EXIT_INPUT);
+    }
+
+    /* Every output path is checked (by rank 0) before the run. */
+    int status = MP2_EXIT_INPUT;
+    if (rank == 0) {
+        const char *outs[] = {stats_path, prof_path, tl_path, image_path, dump_path, pe_path};
+        status = MP2_EXIT_OK;
+        for (size_t k = 0; k < sizeof outs / sizeof outs[0]; k++)
+            if (outs[k] && mp2_out_check(outs[k]) != 0)
+                status = MP2_EXIT_INPUT;
+    }
+    MPI_Bcast(&status, 1, MPI_INT, 0, MPI_COMM_WORLD);
+    if (status != MP2_EXIT_OK)
+        return finish(status);
+    mp2_out_defer();
+
+    status = MP2_EXIT_INPUT;
+    mp2_machine m;
+    mp2_program prog;
+    mp2_sim sim;
+    mpi_ctx *ctx = NULL;
+    char *host = NULL;
+    memset(&sim, 0, sizeof sim);
+    if (trace_load(&prog, trace_path) != 0) {
+        mp2_out_finish(0);
+        return finish(agree_status(MP2_EXIT_INPUT));
+    }
+    if (machine_path) {
+        if (machine_load(&m, machine_path) != 0)
+            goto out;
+    } else if (!prog.machine_pes) {
+        machine_default(&m);
+    } else if (machine_spec(&m, prog.machine_pes) != 0) {
+        mp2_error("%s:%u: .machine pes=%u: no built-in machine of that size (the spec MP-2 has "
+                  "1024, 2048, 4096, 8192 or 16384 PEs); give --machine CFG", trace_path,
+                  prog.machine_line, prog.machine_pes);
+        goto out;
+    }
+    char why[512];
+    if (mpi_rank_rule(&m, size, why, sizeof why) != 0) {
+        mp2_error("%s", why);
+        goto out;
+    }
+    if (image_path && !prog.output.present) {
+        mp2_error("%s: --image given but the trace has no .output directive", trace_path);
+        goto out;
+    }
+    if (sim_check_program(&m, &prog) != 0)
+        goto out;
+    const uint32_t per = m.pes / (uint32_t)size;
+    if (sim_init_range(&sim, &m, &prog, tl_path != NULL, per * (uint32_t)rank, per) != 0)
+        goto out;
+    if (prog.pmem.present && load_range(&sim) != 0)
+        goto out;
+    status = MP2_EXIT_OK;
+out:
+    /* a bad input is the same on every rank, but a rank's host may refuse what others take */
+    status = agree_status(status);
+    if (status != MP2_EXIT_OK)
+        goto done;
+    ctx = mpi_attach(&sim, MPI_COMM_WORLD);
+    sim.max_cycles = max_cycles;
+    sim_set_engine(&sim, &eo);
+    if (pe_path)
+        sim_track_pe_work(&sim);
+    if (rank == 0 && progress)
+        sim_progress_on(&sim, 0.25, 1);
+    else if (rank == 0 && !quiet && isatty(STDERR_FILENO))
+        sim_progress_on(&sim, 0.25, 0);
+
+    MPI_Barrier(MPI_COMM_WORLD);
+    double t0 = now_seconds(), c0 = cpu_seconds();
+    int rc = sim_run(&sim);
+    if (rc == 0)
+        combine_pe_counts(&sim, ctx);
+    sim.st.host_seconds = now_seconds() - t0;
+    sim.st.host_cpu_seconds = cpu_seconds() - c0;
+    sim.st.host_threads = eo.plain ? 1 : eo.threads;
+    if (rc != 0) {
+        mp2_error("%s", sim.fault);
+        status = MP2_EXIT_FAULT;
+        goto done;
+    }
+    host = host_members(ctx, rank, size, sim.st.host_cpu_seconds);
+    sim.st.host_extra = host;
+    if (rank == 0 && sim.st.unclosed_regions)
+        mp2_error("warning: %llu region(s) still open at halt were closed there",
+                  (unsigned long long)sim.st.unclosed_regions);
+    if (rank == 0 && stats_path && stats_write_json(&sim, stats_path) != 0)
+        status = MP2_EXIT_INTERNAL;
+    if (rank == 0 && prof_path && stats_write_profile(&sim, prof_path) != 0)
+        status = MP2_EXIT_INTERNAL;
+    if (rank == 0 && tl_path && stats_write_timeline(&sim, tl_path) != 0)
+        status = MP2_EXIT_INTERNAL;
+    if (pe_path && pe_stats_gathered(&sim, rank, pe_path) != 0)
+        status = MP2_EXIT_INTERNAL;
+    if (image_path) {
+        uint32_t w, h;
+        uint8_t *pix = gather_frame(&sim, rank, &w, &h);
+        if (rank == 0 && mp2_png_write_gray8(image_path, pix, w, h) != 0)
+            status = MP2_EXIT_INTERNAL;
+        free(pix);
+    }
+    if (dump_path && dump_gathered(&sim, rank, dump_path) != 0)
+        status = MP2_EXIT_INTERNAL;
+    if (rank == 0 && !quiet)
+        stats_print_summary(&sim, stdout);
+    if (rank == 0 && mp2_stdout_check() != 0 && status == MP2_EXIT_OK)
+        status = MP2_EXIT_INTERNAL;
+    if (rank == 0 && mp2_out_finish(status == MP2_EXIT_OK) != 0)
+        status = MP2_EXIT_INTERNAL;
+    status = agree_status(status);
+done:
+    if (status != MP2_EXIT_OK)
+        mp2_out_finish(0);
+    free(host);
+    mpi_detach(ctx);
+    sim_free(&sim);
+    trace_free(&prog);
+    return finish(status);
+}
