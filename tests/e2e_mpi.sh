@@ -48,14 +48,19 @@ compare() {
     name=$(basename "$tr" .trace)
     rm -f "$tmp"/one.* "$tmp"/np*.*
     run one "$tr" 0
-    for k in 1 2 4; do
+    for k in ${RANKS:-1 2 4}; do
         run "np$k" "$tr" "$k"
         check "$name: $k rank(s) = mp2sim" same one "np$k"
     done
 }
 
-for tr in traces/*.trace traces/bench/*.trace traces/frames/*.trace; do
+for tr in traces/*.trace traces/frames/*.trace; do
     compare "$tr"
+done
+# the microbenchmarks (one kernel at many distances and sizes) on 4 ranks, the finest split
+# (E2E_MPI_BENCH_RANKS="1 2 4" for all three; each mpirun costs about a second)
+for tr in traces/bench/*.trace; do
+    RANKS=${E2E_MPI_BENCH_RANKS:-4} compare "$tr"
 done
 
 # fresh frames: phantom head, 64^3, 1K PEs, every variant
@@ -95,7 +100,6 @@ tl_compare() {
     check "$name: plain interpreter, 2 ranks = mp2sim" same one np2
 }
 tl_compare traces/core_fault.trace
-tl_compare traces/example.trace
 tl_compare "$tmp/fresh_wto_dynamic.trace"
 
 # hand-made traces: every network at distances past a rank's rows, faults in held runs
