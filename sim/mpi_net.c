@@ -84,7 +84,7 @@ int mpi_rank_rule(const mp2_machine *m, int ranks, char *msg, size_t size)
 {
     const uint32_t ny = m->nyproc, nx = m->nxproc;
     int ok = ranks >= 1 && (uint32_t)ranks <= ny && ny % (uint32_t)ranks == 0;
-    if (ok) {
+    if (ok && ranks > 1) { /* one rank holds the whole tree */
         uint32_t per = m->pes / (uint32_t)ranks;
         ok = (per & (per - 1)) == 0;
     }
@@ -94,7 +94,7 @@ int mpi_rank_rule(const mp2_machine *m, int ranks, char *msg, size_t size)
     size_t len = 0;
     for (uint32_t k = 1; k <= ny && len + 16 < sizeof list; k++) {
         uint32_t per = m->pes / k;
-        if (ny % k == 0 && (per & (per - 1)) == 0)
+        if (ny % k == 0 && (k == 1 || (per & (per - 1)) == 0))
             len += (size_t)snprintf(list + len, sizeof list - len, "%s%u", len ? ", " : "", k);
     }
     snprintf(msg, size, "%d ranks cannot split machine %s (%u PEs, %u rows of %u): the rank "

@@ -8,8 +8,9 @@
 
 #include "mp2/sim.h"
 
-/* The rank rule: K ranks split machine m when K divides its rows and every rank's share
- * (pes / K PEs) is a power of two, so that the f32 sum tree splits at rank boundaries.
+/* The rank rule: K ranks split machine m when K divides its rows and, for K > 1, every
+ * rank's share (pes / K PEs) is a power of two, so that the f32 sum tree splits at rank
+ * boundaries.
  * 0 if K fits, else -1 with msg (one line, no newline) saying why and which counts fit. */
 int mpi_rank_rule(const mp2_machine *m, int ranks, char *msg, size_t size);
 
