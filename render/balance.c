@@ -55,7 +55,9 @@ static void move_tail(lists *ls, uint32_t from, uint32_t to, uint32_t k)
     append(ls, to, ls->idx[from] + ls->len[from], k);
 }
 
-static void start(oct_set *o, const lay_t *l, bal_plan *p, lists *ls)
+/* desc: each list from its last node to its first (the build sorts a PE's nodes by level,
+ * ascending), so the tail a PE sends holds its smallest nodes. */
+static void start(oct_set *o, const lay_t *l, bal_plan *p, lists *ls, int desc)
 {
     memset(p, 0, sizeof *p);
     p->pes = l->pes;
@@ -68,7 +70,8 @@ static void start(oct_set *o, const lay_t *l, bal_plan *p, lists *ls)
         p->before[pe] = oct_count(o, pe);
         reserve(ls, pe, p->before[pe]);
         for (size_t i = o->first[pe]; i < o->first[pe + 1]; i++)
-            ls->idx[pe][ls->len[pe]++] = (uint32_t)i;
+            ls->idx[pe][ls->len[pe]++] =
+                (uint32_t)(desc ? o->first[pe + 1] - 1 - (i - o->first[pe]) : i);
     }
     bal_stats_of(p->before, l->pes, &p->sb);
 }
@@ -96,7 +99,7 @@ static void finish(oct_set *o, bal_plan *p, lists *ls)
 void bal_none(oct_set *o, const lay_t *l, bal_plan *p)
 {
     lists ls;
-    start(o, l, p, &ls);
+    start(o, l, p, &ls, 0);
     finish(o, p, &ls);
 }
 
@@ -210,7 +213,10 @@ static void snake(const lay_t *l, bal_plan *p, lists *ls)
 void bal_static(oct_set *o, const lay_t *l, bal_plan *p)
 {
     lists ls;
-    start(o, l, p, &ls);
+    /* A PE sends from the end of its list: the smallest nodes, whose bricks carry the least
+     * volume data ("exchanging nodes and volume data among neighbors", Sect. 3), and whose
+     * voxel loops are shortest, so no PE collects many large nodes. */
+    start(o, l, p, &ls, 1);
     uint32_t pes = l->pes, idle = 0;
     int32_t *send = mp2_calloc(pes, sizeof *send); /* >0: pe → partner, <0: partner → pe */
     while (p->iterations < BAL_MAX_ITER) {
@@ -255,6 +261,30 @@ void bal_static(oct_set *o, const lay_t *l, bal_plan *p)
     p->iterations_exchange = p->iterations;
     snake(l, p, &ls);
     finish(o, p, &ls);
+}
+
+uint64_t bal_maxmin_iterations(const uint32_t *load, uint32_t pes)
+{
+    uint32_t hi = 0, lo = UINT32_MAX;
+    for (uint32_t i = 0; i < pes; i++) {
+        if (load[i] > hi) hi = load[i];
+        if (load[i] < lo) lo = load[i];
+    }
+    if (pes == 0 || hi - lo <= 1) return 0;
+    /* PEs per load value: the pair's loads are all the iteration needs */
+    uint64_t *cnt = mp2_calloc((size_t)hi + 1, sizeof *cnt), n = 0;
+    for (uint32_t i = 0; i < pes; i++) cnt[load[i]]++;
+    for (;;) {
+        while (cnt[hi] == 0) hi--;
+        while (cnt[lo] == 0) lo++;
+        if (hi - lo <= 1) break;
+        uint32_t k = (hi - lo) / 2;
+        cnt[hi]--, cnt[lo]--;
+        cnt[hi - k]++, cnt[lo + k]++;
+        n++;
+    }
+    free(cnt);
+    return n;
 }
 
 void bal_free(bal_plan *p)

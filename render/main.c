@@ -246,8 +246,10 @@ static int write_json(const opts *o, const run *r, const char *png)
                 (unsigned long long)r->oct.voxels, OCT_NODE_BYTES, r->oct.max_level);
         for (uint32_t k = 0; k <= r->oct.max_level; k++)
             fprintf(fp, "%s%llu", k ? ", " : "", (unsigned long long)r->oct.per_level[k]);
-        fprintf(fp, "]},\n  \"balance\": {\n    \"iterations\": %u,\n    \"iterations_exchange\": %u,\n    \"moved\": %llu,\n",
-                r->plan.iterations, r->plan.iterations_exchange, (unsigned long long)r->plan.moved);
+        fprintf(fp, "]},\n  \"balance\": {\n    \"iterations\": %u,\n    \"iterations_exchange\": %u,\n    \"iterations_maxmin\": %llu,\n    \"moved\": %llu,\n",
+                r->plan.iterations, r->plan.iterations_exchange,
+                (unsigned long long)bal_maxmin_iterations(r->plan.before, r->plan.pes),
+                (unsigned long long)r->plan.moved);
         json_stats(fp, "before", &r->plan.sb);
         fprintf(fp, ",\n");
         json_stats(fp, "after", &r->plan.sa);
@@ -318,6 +320,10 @@ static int run_all(const opts *o, run *r)
     if (oct) {
         stage("octree build");
         oct_build(&r->vol, &r->lay, o->threshold, &r->oct);
+        float la[256];
+        for (unsigned v = 0; v < 256; v++)
+            la[v] = cls_alpha(&o->tf, v);
+        oct_margin_opacity(&r->oct, la);
         stage(o->lb == LB_STATIC ? "static balancing plan" : "node counts");
         if (o->lb == LB_STATIC) bal_static(&r->oct, &r->lay, &r->plan);
         else bal_none(&r->oct, &r->lay, &r->plan);

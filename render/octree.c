@@ -99,6 +99,7 @@ void oct_build(const vol_t *vol, const lay_t *l, int threshold, oct_set *o)
 {
     memset(o, 0, sizeof *o);
     o->threshold = threshold;
+    o->margin_threshold = threshold;
     o->vol = vol;
     o->pes = l->pes;
     o->first = mp2_calloc(l->pes + 1, sizeof *o->first);
@@ -166,6 +167,15 @@ int oct_reads_nonempty(const oct_set *o, int tri, const float p[3])
     return oct_cell_nonempty(o, tri, q);
 }
 
+void oct_margin_opacity(oct_set *o, const float lut_alpha[256])
+{
+    int v = 0;
+    while (v < 256 && !(lut_alpha[v] > 0.0f))
+        v++;
+    if (v - 1 > o->margin_threshold)
+        o->margin_threshold = v - 1;
+}
+
 int oct_cell_nonempty(const oct_set *o, int tri, const int32_t q[3])
 {
     int32_t n = (int32_t)o->vol->n;
@@ -177,7 +187,7 @@ int oct_cell_nonempty(const oct_set *o, int tri, const int32_t q[3])
                 if (x < 0 || y < 0 || z < 0 || x >= n || y >= n || z >= n)
                     continue;
                 if ((int)o->vol->v[vol_index(o->vol->n, (uint32_t)x, (uint32_t)y, (uint32_t)z)] >
-                    o->threshold)
+                    o->margin_threshold)
                     return 1;
             }
     return 0;

@@ -103,8 +103,9 @@ static void put(warp_screen *s, const int32_t q[3], float a, float c, uint32_t p
 
 /* Margin processors: screen voxels whose processor M⁻¹π′ lies outside the cube compute the
  * contract's sample there (they belong to the PE of the nearest block).  They hold no voxels
- * of their own, so they are in no octree; octree variants run those whose sample reads a
- * non-empty voxel (oct_reads_nonempty), the others are empty space and stay 0. */
+ * of their own, so they are in no octree; octree variants run only those whose sample reads a
+ * non-empty voxel of non-zero opacity (oct_reads_nonempty, oct_margin_opacity); the others
+ * add nothing to the image and stay 0. */
 static void margin_pass(const cls_vol *cv, const view_t *vw, const lay_t *l, int tri,
                         const oct_set *o, warp_screen *s)
 {
@@ -122,7 +123,7 @@ static void margin_pass(const cls_vol *cv, const view_t *vw, const lay_t *l, int
                 float p[3], a, c;
                 warp_point(vw, sp, p);
                 if (o && !oct_reads_nonempty(o, tri, p))
-                    continue; /* octree variants: a margin sample over empty space */
+                    continue; /* octree variants: a margin sample that adds nothing */
                 warp_sample(cv, tri, p, &a, &c);
                 s->samples++;
                 s->margin++;
@@ -691,12 +692,12 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
                     pe = (uint16_t)o->node[id].owner;
                 } else {
                     /* a baseline processor, or a margin processor (octree variants: only where
-                     * its sample reads a non-empty voxel): the PE of the nearest block, the
-                     * contract's sample */
+                     * its sample reads a non-empty voxel of non-zero opacity): the PE of the
+                     * nearest block, the contract's sample */
                     pe = (uint16_t)rpe[z];
                     int32_t cell[3] = { cq[0][z], cq[1][z], cq[2][z] };
                     if (vnode && !oct_cell_nonempty(o, tri, cell)) {
-                        /* octree variants: a margin sample over empty space (margin_pass) */
+                        /* octree variants: a margin sample that adds nothing (margin_pass) */
                         src[z] = WARP_NO_SRC;
                         ra[z] = rc[z] = 0.0f;
                         continue;

@@ -176,7 +176,8 @@ static void run_case(const gcase *c)
     pmem_free(&end);
     trace_free(&p);
 
-    /* The balancing preprocess leaves the lists the frame trace starts from. */
+    /* The balancing preprocess leaves the lists the frame trace starts from, which sorts
+     * each PE's list by level (stably: byte 2 of a record). */
     if (warp_octree(c->alg) && c->lb == 1) {
         assert_int_equal(rep.balance_trace, 1);
         mp2_program fp, bp;
@@ -195,7 +196,16 @@ static void run_case(const gcase *c)
             const uint8_t *bm = bend.data + (size_t)pe * bend.bytes;
             uint32_t k = rd32(fm + fc);
             assert_int_equal(rd32(bm + bc), k);
-            assert_memory_equal(fm + fn, bm + bn, (size_t)k * 11);
+            uint8_t *sorted = malloc((size_t)k * 11 + 1);
+            assert_non_null(sorted);
+            uint32_t at = 0;
+            for (uint32_t lv = 0; lv < 16; lv++)
+                for (uint32_t i = 0; i < k; i++)
+                    if (bm[bn + i * 11 + 2] == lv)
+                        memcpy(sorted + 11 * at++, bm + bn + i * 11, 11);
+            assert_int_equal(at, k);
+            assert_memory_equal(fm + fn, sorted, (size_t)k * 11);
+            free(sorted);
             assert_int_equal(map[pe], k > 255 ? 255 : k);
         }
         free(map);

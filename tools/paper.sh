@@ -251,6 +251,10 @@ done
 echo
 echo "## Static balancing iterations (paper: 10,000-16,000 on 16K, 2,800-3,600 on 4K)"
 echo
+echo "Each cell: the X-net program's iterations (dimension exchange + path, what the balance"
+echo "trace runs) / iterations of the scheme Sect. 3 describes (pair a most and a least loaded"
+echo "PE, move half their difference, until max - min <= 1), from the same loads."
+echo
 echo "| PEs | size | $(for t in $THRESHOLDS; do printf 'T=%s | ' $t; done)"
 echo "|---|---|$(for t in $THRESHOLDS; do printf -- '---|'; done)"
 for pes in 16384 4096; do k=$(k_of $pes)
@@ -258,7 +262,8 @@ for pes in 16384 4096; do k=$(k_of $pes)
         row="| $pes | ${n}³ |"
         for t in $THRESHOLDS; do
             it=$(grep -o '"iterations": [0-9]*' "$OUT/oct_wto_${n}_${k}_t$t.json" 2>/dev/null | head -1 | sed 's/.*: //')
-            row="$row ${it:--} |"
+            mm=$(grep -o '"iterations_maxmin": [0-9]*' "$OUT/oct_wto_${n}_${k}_t$t.json" 2>/dev/null | head -1 | sed 's/.*: //')
+            row="$row ${it:--} / ${mm:--} |"
         done
         echo "$row"
     done

@@ -50,6 +50,13 @@ void bal_free(bal_plan *p);
 
 void bal_stats_of(const uint32_t *load, uint32_t pes, bal_stats *s);
 
+/* Iterations of the balancing Sect. 3 of the paper describes ("We simply find PEs with
+ * maximum and minimum loads. We calculate a target load per PE, and balance processor's
+ * work"), counted on the host for comparison with its 10,000-16,000 (16K) and 2,800-3,600
+ * (4K): each iteration pairs a most loaded PE with a least loaded one and moves half their
+ * difference, until max - min <= 1.  Which PEs of equal load pair changes no count. */
+uint64_t bal_maxmin_iterations(const uint32_t *load, uint32_t pes);
+
 /* One run-time transfer of the dynamic scheme. */
 typedef struct bal_xfer {
     uint32_t round;          /* round in which it happens (before that round's processing) */

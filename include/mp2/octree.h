@@ -26,6 +26,8 @@ typedef struct oct_node {
 
 typedef struct oct_set {
     int threshold;          /* voxels with value ≤ threshold are empty (-1: none are) */
+    int margin_threshold;   /* a margin sample runs only if it reads a voxel above this:
+                             * threshold, or higher where oct_margin_opacity says so */
     uint32_t pes;           /* PE count of the layout */
     size_t nnodes;          /* nodes over all PEs */
     oct_node *node;         /* grouped by home PE; each group sorted by (level, code) */
@@ -36,14 +38,21 @@ typedef struct oct_set {
     const vol_t *vol;       /* the volume the octrees were built from (not owned) */
 } oct_set;
 
-/* Does the sample at p read a non-empty voxel of o's volume (zero-order: the voxel at
+/* Does the sample at p read a voxel above o->margin_threshold (zero-order: the voxel at
  * floor(p + 0.5); trilinear: any of the 8 corners inside the cube)?  A margin processor of
- * an octree variant whose sample reads only empty voxels is empty space: it sends nothing
- * and its screen voxel stays 0, as an empty node's partners do. */
+ * an octree variant whose sample reads no such voxel sends nothing and its screen voxel
+ * stays 0: it reads only empty voxels (as an empty node's partners), or only voxels of zero
+ * opacity, whose sample adds exactly nothing to a ray. */
 int oct_reads_nonempty(const oct_set *o, int tri, const float p[3]);
 /* The same for the sample's lowest corner q (zero-order: its voxel), as smp_tri_base /
  * smp_zoh_index give it. */
 int oct_cell_nonempty(const oct_set *o, int tri, const int32_t q[3]);
+
+/* Raise o->margin_threshold to below the lowest voxel value of non-zero opacity (lut_alpha:
+ * the classification's opacity per value): a margin sample all of whose voxels have zero
+ * opacity is exactly 0 in opacity and adds nothing to the image, so the octree variants,
+ * whose Fig. 6 loop sends only from the nodes' voxels, skip it. */
+void oct_margin_opacity(oct_set *o, const float lut_alpha[256]);
 
 /* Build the octrees of every PE block of vol under layout l. */
 void oct_build(const vol_t *vol, const lay_t *l, int threshold, oct_set *o);

@@ -429,7 +429,8 @@ int gen_balance(gen_ctx *g, const char *prefix, gen_report *rep)
             uint32_t n = oct_count(&g->os, pe);
             put32(m, b.a_cnt, n);
             for (uint32_t k = 0; k < n; k++)
-                gen_put_record(m + b.a_nodes + k * NR_BYTES, &g->os.node[g->os.first[pe] + k]);
+                gen_put_record(m + b.a_nodes + k * NR_BYTES,
+                               &g->os.node[g->os.first[pe] + n - 1 - k]); /* bal_static's order */
         }
         trace_add_meta(&p, "volume", g->vol->spec);
         gen_meta_num(&p, "size", l->n);

@@ -48,9 +48,16 @@
  *              wrapped partner would need its 8 corners through the router on every step, so
  *              Wt keeps M unwrapped and runs margin processors for the uncovered screen voxels
  *              (on the PE of the nearest block).
- *   octree     Fig. 6: no margin processors in the paper's loop; here the octree variants run
- *              only those whose sample reads a non-empty voxel ("All voxels below the threshold
- *              were considered to be empty, and were eliminated", Sect. 4); the others stay 0.
+ *   octree     Fig. 6: no margin processors in the paper's loop ("for all 3D voxels pi_i to be
+ *              affected ... send(value, pi'_i)": only the voxels of the nodes send).  The
+ *              contract still wants the uncovered screen voxels' samples, so the octree
+ *              variants run the margin processors whose sample can add to a ray: it reads a
+ *              non-empty voxel ("All voxels below the threshold were considered to be empty,
+ *              and were eliminated", Sect. 4) of non-zero opacity (a sample of zero-opacity
+ *              voxels is exactly 0 in opacity and changes no pixel); the others stay 0.
+ *              "Then nodes are sorted by their level, so as to process similar
+ *              octree nodes in each processor" (Sect. 3): the node loop runs one level at a
+ *              time, the voxels of a node in ACU loops (gen_octree.c).
  *              "Load balancing is performed by exchanging nodes and volume data among
  *              neighbors" (Sect. 3): a statically balanced node carries a brick of its voxels
  *              (gen_octree.c), so a frame never reads a moved node's voxels remotely.
@@ -198,7 +205,7 @@ static void measure(gen_ctx *g)
                         float p[3];
                         smp_recon(&g->sv, s, p);
                         if (!oct_reads_nonempty(&g->os, g->tri, p))
-                            continue; /* empty space (render/warp.c, margin_pass) */
+                            continue; /* adds nothing (render/warp.c, margin_pass) */
                     }
                     uint32_t pe = lay_pe_of_voxel(l, q);
                     if (pass == 1)
@@ -352,8 +359,13 @@ int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t 
         free_ctx(&g);
         return mp2_error("trace generation supports unshaded classification only");
     }
-    if (g.oct)
+    if (g.oct) {
         oct_build(vol, l, o->threshold, &g.os); /* the margin needs it (measure) */
+        float la[256];
+        for (unsigned v = 0; v < 256; v++)
+            la[v] = cls_alpha(tf, v);
+        oct_margin_opacity(&g.os, la);
+    }
     measure(&g);
     if (o->precomposite)
         gen_precomp_axis(&g);

@@ -71,7 +71,8 @@ struct gen_ctx {
 };
 
 /* Octree constants block (OCON), octree variants only. */
-enum { OC_NN = 0, OCON_BYTES = 4 };
+/* OC_LEND + 4 L: u32, index one past the PE's last node of level <= L (lists sorted by level) */
+enum { OC_NN = 0, OC_LEND = 4, OCON_BYTES = 4 };
 
 /* A node record in PMEM: the paper's 11 bytes per node.  The 7 bytes of "code" are the
  * Morton code, the value and the home PE; the 4 bytes of "spatial location and level" are

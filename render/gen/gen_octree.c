@@ -38,6 +38,23 @@
 #include "mp2/util.h"
 #include "gen_internal.h"
 
+/* Stable counting sort of every PE's list by node level. */
+static void sort_by_level(gen_ctx *g)
+{
+    uint32_t nl = g->os.max_level + 1, *tmp = mp2_calloc(g->os.nnodes ? g->os.nnodes : 1,
+                                                         sizeof *tmp);
+    for (uint32_t pe = 0; pe < g->l->pes; pe++) {
+        uint32_t k0 = g->plan.first[pe], k1 = g->plan.first[pe + 1], at = 0;
+        for (uint32_t lv = 0; lv < nl; lv++)
+            for (uint32_t k = k0; k < k1; k++)
+                if (g->os.node[g->plan.list[k]].level == lv)
+                    tmp[at++] = g->plan.list[k];
+        MP2_ASSERT(at == k1 - k0);
+        memcpy(g->plan.list + k0, tmp, at * sizeof *tmp);
+    }
+    free(tmp);
+}
+
 void gen_oct_measure(gen_ctx *g)
 {
     const lay_t *l = g->l;
@@ -55,6 +72,11 @@ void gen_oct_measure(gen_ctx *g)
     if (g->o->lb == 2 && g->o->dyn_take > cap)
         cap = g->o->dyn_take;
     g->ncap = cap;
+    /* "sort nodes locally by octree level" (Fig. 6, after "load balance among near
+     * neighbors"): each PE's balanced list, stably by level, so the frame's node loop can run
+     * one level at a time (node_loop).  The build leaves each PE's own list sorted already. */
+    if (g->o->lb == 1)
+        sort_by_level(g);
     /* Static balancing moves each node with its voxel data (Sect. 3: "Load balancing is
      * performed by exchanging nodes and volume data among neighbors"): a node owned away
      * from its home gets a brick on its owner, offsets in list order. */
@@ -89,7 +111,8 @@ void gen_oct_free(gen_ctx *g)
 int gen_oct_layout(gen_ctx *g, emit_t *e)
 {
     int64_t a;
-    if ((a = emit_alloc(e, "octree constants", OCON_BYTES, 4)) < 0)
+    if ((a = emit_alloc(e, "octree constants (node count, end of each level in the list)",
+                        OCON_BYTES + 4 * (g->os.max_level + 1), 4)) < 0)
         return -1;
     g->a_ocon = (uint32_t)a;
     if (g->o->lb == 2) {
@@ -125,6 +148,12 @@ void gen_oct_fill(const gen_ctx *g, uint32_t pe, uint8_t *m)
     m[g->a_ocon + OC_NN + 3] = (uint8_t)(cnt >> 24);
     for (uint32_t k = k0; k < k1; k++)
         gen_put_record(m + g->a_nodes + (k - k0) * NR_BYTES, &g->os.node[g->plan.list[k]]);
+    for (uint32_t lv = 0, end = 0; lv <= g->os.max_level; lv++) {
+        while (k0 + end < k1 && g->os.node[g->plan.list[k0 + end]].level <= lv)
+            end++;
+        for (int b = 0; b < 4; b++)
+            m[g->a_ocon + OC_LEND + 4 * lv + (uint32_t)b] = (uint8_t)(end >> (8 * b));
+    }
     if (g->o->lb != 1)
         return;
     const lay_t *l = g->l;
@@ -153,12 +182,21 @@ void gen_oct_fill(const gen_ctx *g, uint32_t pe, uint8_t *m)
     }
 }
 
-/* One node of the list: the record at NODES + rec (Fig. 6, the body of the while loop). */
-static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec, int idx)
+/* One node of the list: the record at NODES + rec (Fig. 6, the body of the while loop).
+ * L >= 0: every PE in this phase holds a node of level L (node_loop runs the sorted list one
+ * level at a time), so the edge, the brick side and the voxel count are constants the ACU
+ * knows, and the voxels of the node are stepped by ACU loops, as the baseline steps its block.
+ * A level-0 node is its one voxel: pi_0 = pi, so pi'_0 = M pi is the pi' already computed and
+ * the node sends its value there.  L < 0 (dynamic balancing: the PEs' nodes have any level):
+ * the level comes from the record and the voxel loop is plural, driven by a global OR. */
+static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec, int idx, int L)
 {
     emit_stage(e, "2.0 octree: read the node record (Fig. 6: currentNode)");
-    int lvl = emit_reg(e), org[3], one = emit_reg(e), edge = emit_reg(e), h = emit_reg(e);
-    emit_rri(e, OP_ldx8, lvl, rec, (int32_t)(g->a_nodes + NR_LEVEL));
+    int lvl = -1, org[3], one = -1, edge = -1, h = -1;
+    if (L < 0) {
+        lvl = emit_reg(e), one = emit_reg(e), edge = emit_reg(e), h = emit_reg(e);
+        emit_rri(e, OP_ldx8, lvl, rec, (int32_t)(g->a_nodes + NR_LEVEL));
+    }
     for (int a = 0; a < 3; a++) {
         org[a] = emit_reg(e);
         emit_rri(e, OP_ldx8, org[a], rec, (int32_t)(g->a_nodes + NR_X) + a);
@@ -190,9 +228,13 @@ static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec, int idx)
         emit_rri(e, OP_addi, t, t, (int32_t)g->a_brick);
         emit_ri(e, OP_li, g->vbase, (int32_t)g->a_vox);
         emit_rrrr(e, OP_sel, g->vbase, mv, t, g->vbase);
-        emit_ri(e, OP_li, t, 1);
-        emit_rrr(e, OP_shl, side, t, lvl);
-        emit_rri(e, OP_addi, side, side, 2 * g->G);
+        if (L < 0) {
+            emit_ri(e, OP_li, t, 1);
+            emit_rrr(e, OP_shl, side, t, lvl);
+            emit_rri(e, OP_addi, side, side, 2 * g->G);
+        } else {
+            emit_ri(e, OP_li, side, (1 << L) + 2 * g->G);
+        }
         for (int a = 0; a < 3; a++) {
             /* moved: the node's corner (home block origin + local corner) - G */
             emit_rrr(e, OP_add, t, H.o[a], org[a]);
@@ -201,7 +243,10 @@ static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec, int idx)
         }
         emit_ri(e, OP_li, g->vs0, (int32_t)g->E[0]);
         emit_rrrr(e, OP_sel, g->vs0, mv, side, g->vs0);
-        emit_rrr(e, OP_mul, t, side, side);
+        if (L < 0)
+            emit_rrr(e, OP_mul, t, side, side);
+        else
+            emit_ri(e, OP_li, t, ((1 << L) + 2 * g->G) * ((1 << L) + 2 * g->G));
         emit_ri(e, OP_li, g->vs01, (int32_t)(g->E[0] * g->E[1]));
         emit_rrrr(e, OP_sel, g->vs01, mv, t, g->vs01);
         emit_free(e, mv), emit_free(e, t), emit_free(e, side);
@@ -227,27 +272,44 @@ static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec, int idx)
     emit_stage(e, "2.0 octree: pi = pointRepresentedByNode(currentNode) (Fig. 6)");
     for (int a = 0; a < 3; a++)
         emit_rrr(e, OP_add, org[a], org[a], H.o[a]);
-    emit_ri(e, OP_li, one, 1);
-    emit_rrr(e, OP_shl, edge, one, lvl);
-    emit_rri(e, OP_addi, h, edge, -1);
-    emit_rri(e, OP_shri, h, h, 1);
+    if (L < 0) {
+        emit_ri(e, OP_li, one, 1);
+        emit_rrr(e, OP_shl, edge, one, lvl);
+        emit_rri(e, OP_addi, h, edge, -1);
+        emit_rri(e, OP_shri, h, h, 1);
+    }
     int pi[3], p[3], alpha = emit_reg(e), color = emit_reg(e);
     for (int a = 0; a < 3; a++) {
         pi[a] = emit_reg(e);
-        emit_rrr(e, OP_add, pi[a], org[a], h);
+        if (L < 0)
+            emit_rrr(e, OP_add, pi[a], org[a], h);
+        else if (L == 0)
+            emit_rr(e, OP_mov, pi[a], org[a]);
+        else
+            emit_rri(e, OP_addi, pi[a], org[a], ((1 << L) - 1) / 2);
     }
     /* registers are scarce in the trilinear resampling: give back what can be recomputed */
-    emit_free(e, one), emit_free(e, edge), emit_free(e, h);
+    if (L < 0)
+        emit_free(e, one), emit_free(e, edge), emit_free(e, h);
     if (remote || brick)
         for (int a = 0; a < 3; a++)
             emit_free(e, H.o[a]);
+    if (L == 0)
+        for (int a = 0; a < 3; a++)
+            emit_free(e, org[a]);
     gen_assign(g, e, pi);
     for (int a = 0; a < 3; a++)
         p[a] = emit_reg(e);
     gen_recon(g, e, pi, p);
     gen_resample(g, e, &H, p, alpha, color);
     for (int a = 0; a < 3; a++)
-        emit_free(e, p[a]), emit_free(e, pi[a]);
+        emit_free(e, p[a]);
+    if (L == 0) {
+        /* the node's one voxel is pi: send(value, pi') with the pi' computed above */
+        gen_out(g, e, pi, alpha, color);
+    }
+    for (int a = 0; a < 3; a++)
+        emit_free(e, pi[a]);
     if (remote) {
         for (int a = 0; a < 3; a++)
             emit_free(e, H.og[a]);
@@ -259,6 +321,45 @@ static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec, int idx)
             emit_free(e, H.og[a]);
         emit_free(e, g->vbase), emit_free(e, g->vs0), emit_free(e, g->vs01);
         g->vbase = g->vs0 = g->vs01 = -1;
+    }
+    if (L == 0) {
+        emit_free(e, alpha), emit_free(e, color);
+        return;
+    }
+    int fast = g->fast, mid = fast == 1 ? 0 : 1, slow = 3 - fast - mid, q[3];
+    if (L > 0) {
+        /* for all 3D voxels pi_i of the node: ACU loops over the 2^L edge of each axis, slow
+         * axis outermost (the order of the plural loop below) */
+        emit_stage(e, "2.0 octree: for all voxels pi_i of the node, 8^level of them (Fig. 6)");
+        int32_t ne = 1 << L;
+        gen_loop lp[3];
+        int ax[3] = {slow, mid, fast}, sv[3], rv = emit_sreg(e);
+        for (int i = 0; i < 3; i++) {
+            gen_loop_begin(e, &lp[i], i == 0 ? "vs" : i == 1 ? "vm" : "vf", ne);
+            sv[ax[i]] = lp[i].s;
+        }
+        if (g->fast_rev) {
+            emit_si(e, OP_sli, rv, ne - 1);
+            emit_sss(e, OP_ssub, rv, rv, sv[fast]);
+            sv[fast] = rv;
+        }
+        for (int a = 0; a < 3; a++) {
+            q[a] = emit_reg(e);
+            emit_rs(e, OP_lis, q[a], sv[a]);
+            emit_rrr(e, OP_add, q[a], q[a], org[a]);
+        }
+        gen_assign(g, e, q);
+        gen_out(g, e, q, alpha, color);
+        for (int a = 0; a < 3; a++)
+            emit_free(e, q[a]);
+        emit_stage(e, "2.0 octree: next voxel of the node");
+        for (int i = 2; i >= 0; i--)
+            gen_loop_end(e, &lp[i]);
+        emit_sfree(e, rv);
+        for (int a = 0; a < 3; a++)
+            emit_free(e, org[a]);
+        emit_free(e, alpha), emit_free(e, color);
+        return;
     }
 
     /* for all 3D voxels pi_i of the node: j < 8^level, j = (slow, mid, fast) digits */
@@ -280,7 +381,6 @@ static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec, int idx)
     emit_sr(e, OP_gor, s, act);
     emit_sl(e, OP_bz, s, done);
     emit_r(e, OP_if, act);
-    int fast = g->fast, mid = fast == 1 ? 0 : 1, slow = 3 - fast - mid, q[3];
     for (int a = 0; a < 3; a++)
         q[a] = emit_reg(e);
     emit_rrr(e, OP_and, q[fast], j, mask);
@@ -307,29 +407,38 @@ static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec, int idx)
 }
 
 /* The paper's loop: while (currentNode < endOfLocalList) over the PE's own (or statically
- * balanced) list. */
+ * balanced) list, sorted by level ("Then nodes are sorted by their level, so as to process
+ * similar octree nodes in each processor", Sect. 3).  An MPL programmer makes the sort pay:
+ * one while loop per level, each to the end of that level in the PE's list, so the PEs that
+ * work in a step all hold a node of the same size and the node's voxel loop is the ACU's, of
+ * a length it knows, instead of a plural loop as long as the largest node any PE holds. */
 static void node_loop(gen_ctx *g, emit_t *e, const gen_regs *R, int zero)
 {
     emit_stage(e, "2.0 octree: currentNode = head(octreeList) (Fig. 6)");
     int cnt = emit_reg(e), idx = emit_reg(e), rec = emit_reg(e), act = emit_reg(e);
     int s = emit_sreg(e);
-    emit_rsi(e, OP_ld32, cnt, zero, (int32_t)(g->a_ocon + OC_NN));
     emit_ri(e, OP_li, idx, 0);
     emit_ri(e, OP_li, rec, 0);
-    const char *top = emit_label(e, "node"), *done = emit_label(e, "nodedone");
-    emit_place(e, top);
-    emit_stage(e, "2.0 octree: while (currentNode < endOfLocalList), global OR (Fig. 6)");
-    emit_rrr(e, OP_lt, act, idx, cnt);
-    emit_sr(e, OP_gor, s, act);
-    emit_sl(e, OP_bz, s, done);
-    emit_r(e, OP_if, act);
-    gen_node(g, e, R, rec, idx);
-    emit_stage(e, "2.0 octree: currentNode = next(currentNode)");
-    emit_rri(e, OP_addi, idx, idx, 1);
-    emit_rri(e, OP_addi, rec, rec, NR_BYTES);
-    emit_none(e, OP_endif);
-    emit_l(e, OP_jmp, top);
-    emit_place(e, done);
+    for (uint32_t lv = 0; lv <= g->os.max_level; lv++) {
+        if (g->os.per_level[lv] == 0)
+            continue;
+        emit_stage(e, "2.0 octree: the nodes of level %u: to the end of the level in the list", lv);
+        emit_rsi(e, OP_ld32, cnt, zero, (int32_t)(g->a_ocon + OC_LEND + 4 * lv));
+        const char *top = emit_label(e, "node"), *done = emit_label(e, "nodedone");
+        emit_place(e, top);
+        emit_stage(e, "2.0 octree: while (currentNode < endOfLocalList), global OR (Fig. 6)");
+        emit_rrr(e, OP_lt, act, idx, cnt);
+        emit_sr(e, OP_gor, s, act);
+        emit_sl(e, OP_bz, s, done);
+        emit_r(e, OP_if, act);
+        gen_node(g, e, R, rec, idx, (int)lv);
+        emit_stage(e, "2.0 octree: currentNode = next(currentNode)");
+        emit_rri(e, OP_addi, idx, idx, 1);
+        emit_rri(e, OP_addi, rec, rec, NR_BYTES);
+        emit_none(e, OP_endif);
+        emit_l(e, OP_jmp, top);
+        emit_place(e, done);
+    }
     emit_free(e, cnt), emit_free(e, idx), emit_free(e, rec), emit_free(e, act);
     emit_sfree(e, s);
 }
@@ -447,7 +556,7 @@ static void dynamic_loop(gen_ctx *g, emit_t *e, const gen_regs *R, int zero)
     emit_rrr(e, OP_lt, flag, head, end);
     emit_r(e, OP_if, flag);
     emit_rri(e, OP_muli, rec, head, NR_BYTES);
-    gen_node(g, e, R, rec, -1);
+    gen_node(g, e, R, rec, -1, -1);
     emit_stage(e, "2.0 octree, dynamic: next node");
     emit_rri(e, OP_addi, head, head, 1);
     emit_none(e, OP_endif);
