@@ -4,7 +4,8 @@
  * iterate).  Two phases.  (1) Dimension exchange on the toroidal grid: iteration i pairs each
  * PE with one neighbour (x axis on even i, y axis on odd i, alternating which of the two
  * pairings) and the more loaded of a pair sends ⌊difference/2⌋ nodes, from the end of its
- * level-sorted list; it stops when max − min ≤ 1 or four iterations in a row move nothing
+ * list, which starts in descending level (so a PE sends its smallest nodes, the least volume
+ * data); it stops when max − min ≤ 1 or four iterations in a row move nothing
  * (what is left is a staircase of neighbour differences of 1).  (2) Exact balancing along a
  * boustrophedon path through the grid (consecutive PEs are X-net neighbours): the flow across
  * each edge is prefix load − prefix target, and every iteration each PE passes the nodes it

@@ -10,7 +10,9 @@
  *   iterate): while max − min > 1 and some node moved in the last 4 iterations —
  *     iteration i pairs PEs along x (i even) or y (i odd); a PE whose coordinate has parity
  *     (i/2) mod 2 pairs with its +1 neighbour, the others with their −1 neighbour; the more
- *     loaded of a pair sends ⌊difference/2⌋ records from the end of its list over the X-net.
+ *     loaded of a pair sends ⌊difference/2⌋ records from the end of its list over the X-net
+ *     (each PE's list starts in descending level, so the end holds its smallest nodes, whose
+ *     bricks carry the least volume data; the frame sorts the lists by level afterwards).
  *   phase 2, the path: along the boustrophedon path through the grid (even rows west to east,
  *     odd rows east to west, rows joined north–south), edge i carries prefix load − prefix
  *     target (target: ⌊(i+1)·total/P⌋, computed with scanadd and a router fetch of the row
