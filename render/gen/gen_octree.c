@@ -3,15 +3,21 @@
  *
  * Each PE's node list lies in its PMEM (NODES), one 11-byte record per node (gen_internal.h:
  * home PE, level, local corner x y z, value, Morton code), in the order the PE processes them
- * (sorted by level, as the paper sorts them; after static balancing, the balanced lists).
+ * (sorted by level, as the paper sorts them; after static balancing, the balanced lists
+ * sorted by level again, stably).  Static or no balancing:
  *
- *   while (any PE has a node left)            global OR of (index < count) feeding bnz
- *     [PEs with no node left sit masked]
- *     pi = node corner + (2^level - 1)/2        pointRepresentedByNode
- *     pi' = M pi;  p = T^-1 pi'                 gen_assign, gen_recon
- *     value = interpolate(p)                    gen_resample (the f32 sequence of sample.h)
- *     for every voxel pi_i of the node          a data-dependent loop over 8^level voxels,
- *       pi_i' = M pi_i;  send(value, pi_i')     again driven by a global OR
+ *   for L = 0 .. max level                    the ACU's loop (unrolled by the generator)
+ *     while (any PE has a level-L node left)  global OR of (index < end of level L) feeding bz
+ *       [PEs with no level-L node left sit masked]
+ *       pi = node corner + (2^L - 1)/2          pointRepresentedByNode
+ *       pi' = M pi;  p = T^-1 pi'               gen_assign, gen_recon
+ *       value = interpolate(p)                  gen_resample (the f32 sequence of sample.h)
+ *       L = 0: send(value, pi')                 the node is its one voxel
+ *       L > 0: for every voxel pi_i of the node ACU loops, 2^L per axis
+ *                pi_i' = M pi_i; send(value, pi_i')
+ *
+ * Dynamic balancing keeps one loop over the PE's remaining nodes of any level, so there the
+ * voxel loop is plural, over 8^level voxels, driven by a global OR.
  *
  * Voxels for the interpolation come from the PE's stored block when the node's home is the
  * PE itself.  Static balancing moves each node with its voxel data ("Load balancing is
