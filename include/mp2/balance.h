@@ -4,7 +4,8 @@
  * iterate).  Two phases.  (1) Dimension exchange on the toroidal grid: iteration i pairs each
  * PE with one neighbour (x axis on even i, y axis on odd i, alternating which of the two
  * pairings) and the more loaded of a pair sends ⌊difference/2⌋ nodes, from the end of its
- * level-sorted list; it stops when max − min ≤ 1 or four iterations in a row move nothing
+ * list, which starts in descending level (so a PE sends its smallest nodes, the least volume
+ * data); it stops when max − min ≤ 1 or four iterations in a row move nothing
  * (what is left is a staircase of neighbour differences of 1).  (2) Exact balancing along a
  * boustrophedon path through the grid (consecutive PEs are X-net neighbours): the flow across
  * each edge is prefix load − prefix target, and every iteration each PE passes the nodes it
@@ -49,6 +50,13 @@ void bal_static(oct_set *o, const lay_t *l, bal_plan *p);
 void bal_free(bal_plan *p);
 
 void bal_stats_of(const uint32_t *load, uint32_t pes, bal_stats *s);
+
+/* Iterations of the balancing Sect. 3 of the paper describes ("We simply find PEs with
+ * maximum and minimum loads. We calculate a target load per PE, and balance processor's
+ * work"), counted on the host for comparison with its 10,000-16,000 (16K) and 2,800-3,600
+ * (4K): each iteration pairs a most loaded PE with a least loaded one and moves half their
+ * difference, until max - min <= 1.  Which PEs of equal load pair changes no count. */
+uint64_t bal_maxmin_iterations(const uint32_t *load, uint32_t pes);
 
 /* One run-time transfer of the dynamic scheme. */
 typedef struct bal_xfer {

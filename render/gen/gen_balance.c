@@ -10,7 +10,9 @@
  *   iterate): while max − min > 1 and some node moved in the last 4 iterations —
  *     iteration i pairs PEs along x (i even) or y (i odd); a PE whose coordinate has parity
  *     (i/2) mod 2 pairs with its +1 neighbour, the others with their −1 neighbour; the more
- *     loaded of a pair sends ⌊difference/2⌋ records from the end of its list over the X-net.
+ *     loaded of a pair sends ⌊difference/2⌋ records from the end of its list over the X-net
+ *     (each PE's list starts in descending level, so the end holds its smallest nodes, whose
+ *     bricks carry the least volume data; the frame sorts the lists by level afterwards).
  *   phase 2, the path: along the boustrophedon path through the grid (even rows west to east,
  *     odd rows east to west, rows joined north–south), edge i carries prefix load − prefix
  *     target (target: ⌊(i+1)·total/P⌋, computed with scanadd and a router fetch of the row
@@ -429,7 +431,8 @@ int gen_balance(gen_ctx *g, const char *prefix, gen_report *rep)
             uint32_t n = oct_count(&g->os, pe);
             put32(m, b.a_cnt, n);
             for (uint32_t k = 0; k < n; k++)
-                gen_put_record(m + b.a_nodes + k * NR_BYTES, &g->os.node[g->os.first[pe] + k]);
+                gen_put_record(m + b.a_nodes + k * NR_BYTES,
+                               &g->os.node[g->os.first[pe] + n - 1 - k]); /* bal_static's order */
         }
         trace_add_meta(&p, "volume", g->vol->spec);
         gen_meta_num(&p, "size", l->n);
