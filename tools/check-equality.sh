@@ -42,6 +42,7 @@ printf '%-14s %4s %6s %-4s %4s %-8s %3s | %5s %10s %10s %8s  %s\n' volume n pes 
     maxd collisions sim_ms simd_eff result
 pass=0
 fail=0
+nofit=0
 for vs in "${volumes[@]}"; do
     read -r vol n <<<"$vs"
     for pes in "${pes_list[@]}"; do
@@ -56,7 +57,14 @@ for vs in "${volumes[@]}"; do
             if ! "$BIN/pwarp" --volume "$vol" --size "$n" --pes "$pes" --alg "$alg" \
                 --threshold "$thr" --lb "$lb" --view "$VIEW" "${extra[@]}" -o "$pre" \
                 >"$pre.gen.log" 2>&1; then
-                res="GENERATION FAILED: $(tail -1 "$pre.gen.log")"
+                # pwarp's error is its first line beginning "pwarp:"; a frame whose data do
+                # not fit the machine's PE memory is a limit of the machine, not a failure
+                err=$(grep -m1 '^pwarp: ' "$pre.gen.log" || tail -1 "$pre.gen.log")
+                if grep -q 'bytes of PE memory per PE but the machine has' <<<"$err"; then
+                    res="does not fit: ${err#pwarp: }"
+                else
+                    res="GENERATION FAILED: $err"
+                fi
             elif ! "$BIN/mp2sim" "$pre.trace" --image "$pre.sim.png" >"$pre.sim.log" 2>&1; then
                 res="SIMULATION FAILED: $(tail -1 "$pre.sim.log")"
             else
@@ -71,11 +79,15 @@ for vs in "${volumes[@]}"; do
             fi
             printf '%-14s %4s %6s %-4s %4s %-8s %3s | %5s %10s %10s %8s  %s\n' "$vol" "$n" \
                 "$pes" "$alg" "$thr" "$lb" "$pc" "$maxd" "$coll" "$ms" "$eff" "$res"
-            if [ "$res" = ok ]; then pass=$((pass + 1)); else fail=$((fail + 1)); fi
+            case $res in
+            ok) pass=$((pass + 1)) ;;
+            "does not fit"*) nofit=$((nofit + 1)) ;;
+            *) fail=$((fail + 1)) ;;
+            esac
             rm -f "$pre.pmem" "$pre.balance.pmem"
         done
     done
 done
 progress_end
-echo "equality: $pass passed, $fail failed"
+echo "equality: $pass passed, $fail failed, $nofit do not fit the machine"
 [ "$fail" -eq 0 ]
