@@ -7,7 +7,15 @@
  * integers, so the accounting is the same whatever the split.  A range stops at its first
  * fault; the run's fault is the earliest instruction with one, at its lowest PE, exactly
  * what the plain interpreter reports.  A range that needs a larger host layout stops too;
- * the layout grows (contents kept) and the range resumes where it stopped. */
+ * the layout grows (contents kept) and the range resumes where it stopped.
+ *
+ * Uniform registers (eng_add): at issue the engine knows which registers hold one value on
+ * every PE, and whether the E-bits are set on every PE (depth 0, inside all, inside an if on
+ * a uniform nonzero condition).  An instruction whose result is then the same everywhere is
+ * computed once and held as BENT_SKIP (counted like the instruction, no lane work); its
+ * column is written by a BENT_FILL entry placed before the first entry that reads the
+ * column, and before every synchronisation point (eng_flush), so that whatever runs outside
+ * the engine sees every column as the plain interpreter leaves it. */
 #include "engine.h"
 
 #include <pthread.h>
