@@ -358,7 +358,7 @@ int eng_flush(mp2_sim *s)
         for (unsigned t = 1; t < e->run_threads; t++)
             e->act[k] += e->act[(size_t)t * e->cap + k];
     /* split over processes: the machine's counts and first fault */
-    const uint32_t kg = s->par ? s->par->flush(s, e->act, e->n, kf) : kf;
+    const uint32_t kg = s->par ? s->par->flush(s, e->act, e->n, kf, nact) : kf;
     for (uint32_t k = 0; k < kg; k++) {
         sim_account_plural(s, e->b[k].pc, e->b[k].in, e->cyc[k], e->act[k], NULL);
         enable |= pe_is_enable((mp2_opcode)e->b[k].in->op);

@@ -4,12 +4,14 @@
  * Rank r holds PEs [r * per, (r + 1) * per): whole rows, per a power of two (mpi_rank_rule).
  * Every rank runs the same ACU, so the instruction stream, the enable-stack depth and every
  * ACU register are the same everywhere; only PE state is split.  The calls:
- *   active   one MPI_Allreduce (sum) of the ranks' active counts;
+ *   active   the machine's active PEs as the last flush or agree counted them (the E-bits
+ *            change only there), else one MPI_Allreduce (sum);
  *   flush    one MPI_Allreduce of a held run's per-instruction active counts, with a
- *            faulting-rank count in the same vector (a second one, min, finds the first
- *            faulting instruction when some rank faulted);
- *   agree    an MPI_Allreduce (min) of the faulting ranks; the lowest one's message (the
- *            lowest PE's) goes to every rank by MPI_Bcast;
+ *            faulting-rank count and the active PEs after the run in the same vector (a
+ *            second one, min, finds the first faulting instruction when some rank faulted);
+ *   agree    one MPI_Allreduce (sum) of the faults and the active PEs after a PE
+ *            instruction; when some rank faulted, the lowest (the lowest PE's) is found by
+ *            a second one (min) and its message goes to every rank by MPI_Bcast;
  *   X-net    source rows come from the rank that holds them, by one MPI_Alltoallv: row y
  *            reads row (y + shift) mod rows, so any distance and the torus wrap are the same
  *            index arithmetic, and a distance of many rows simply names rows of ranks further
@@ -50,6 +52,8 @@ struct mpi_ctx {
     uint32_t nx, ny, rows;      /* machine grid; rows per rank */
     uint32_t per, lo;           /* PEs per rank; first PE here */
     uint32_t gactive;           /* the machine's active PEs, as last counted */
+    int gvalid;                 /* gactive is current (the E-bits change only in held runs
+                                   and in PE instructions, which both count them) */
     mp2_net *arb;               /* rank 0: router arbitration over the whole machine */
     uint32_t *gtarget;          /* rank 0: gathered targets */
     uint8_t *gact;              /* rank 0: gathered E-bits */
@@ -122,9 +126,12 @@ static uint32_t owner(const mpi_ctx *c, uint32_t pe) { return pe / c->per; }
 static uint32_t par_active(mp2_sim *s)
 {
     mpi_ctx *c = s->par->ctx;
+    if (c->gvalid)
+        return c->gactive;
     uint32_t loc = s->pe.nactive, all = 0;
     T(c, MPI_Allreduce(&loc, &all, 1, MPI_UINT32_T, MPI_SUM, c->comm));
     c->gactive = all;
+    c->gvalid = 1;
     return all;
 }
 
@@ -133,24 +140,33 @@ static uint32_t par_active(mp2_sim *s)
 static int par_agree(mp2_sim *s, int rc)
 {
     mpi_ctx *c = s->par->ctx;
+    uint32_t v[2] = {rc != 0, s->pe.nactive};
+    T(c, MPI_Allreduce(MPI_IN_PLACE, v, 2, MPI_UINT32_T, MPI_SUM, c->comm));
+    if (v[0] == 0) {
+        c->gactive = v[1]; /* the E-bits after the instruction */
+        c->gvalid = 1;
+        return 0;
+    }
+    c->gvalid = 0;
     int me = rc != 0 ? c->rank : c->size, first = c->size;
     T(c, MPI_Allreduce(&me, &first, 1, MPI_INT, MPI_MIN, c->comm));
-    if (first == c->size)
-        return 0;
     T(c, MPI_Bcast(s->fault, MP2_FAULT_MSG, MPI_CHAR, first, c->comm));
     s->fault[MP2_FAULT_MSG - 1] = 0;
     s->done = -1;
     return -1;
 }
 
-static uint32_t par_flush(mp2_sim *s, uint32_t *act, uint32_t n, uint32_t kf)
+static uint32_t par_flush(mp2_sim *s, uint32_t *act, uint32_t n, uint32_t kf, uint32_t nact)
 {
     mpi_ctx *c = s->par->ctx;
-    c->vec = grow(c->vec, &c->veccap, (size_t)n + 1, sizeof *c->vec);
+    c->vec = grow(c->vec, &c->veccap, (size_t)n + 2, sizeof *c->vec);
     memcpy(c->vec, act, kf * sizeof *act);
     memset(c->vec + kf, 0, (n - kf) * sizeof *act);
     c->vec[n] = kf < n;
-    T(c, MPI_Allreduce(MPI_IN_PLACE, c->vec, (int)n + 1, MPI_UINT32_T, MPI_SUM, c->comm));
+    c->vec[n + 1] = nact;
+    T(c, MPI_Allreduce(MPI_IN_PLACE, c->vec, (int)n + 2, MPI_UINT32_T, MPI_SUM, c->comm));
+    c->gactive = c->vec[n + 1];
+    c->gvalid = !c->vec[n];
     uint32_t kg = n;
     if (c->vec[n])
         T(c, MPI_Allreduce(&kf, &kg, 1, MPI_UINT32_T, MPI_MIN, c->comm));
@@ -819,6 +835,8 @@ mpi_ctx *mpi_attach(mp2_sim *s, MPI_Comm comm)
     c->mark = mp2_calloc(c->per, sizeof *c->mark);
     c->fbuf = mp2_malloc((size_t)c->per * sizeof *c->fbuf);
     c->fhave = mp2_malloc(c->per);
+    c->gactive = m->pes; /* every PE starts active */
+    c->gvalid = s->pe.nactive == s->pe.pes;
     c->par.ctx = c;
     c->par.net_exec = par_net_exec;
     c->par.active = par_active;

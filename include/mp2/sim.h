@@ -55,10 +55,10 @@ typedef struct mp2_par {
     /* the machine's active PEs now */
     uint32_t (*active)(struct mp2_sim *s);
     /* after a held run of n instructions of which the first kf ran here (kf < n: the range
-     * here faulted at instruction kf): act[k] becomes the machine's active PEs of
-     * instruction k for k below the returned value, the machine's first faulting
-     * instruction (n if none) */
-    uint32_t (*flush)(struct mp2_sim *s, uint32_t *act, uint32_t n, uint32_t kf);
+     * here faulted at instruction kf), nact PEs here active after it: act[k] becomes the
+     * machine's active PEs of instruction k for k below the returned value, the machine's
+     * first faulting instruction (n if none) */
+    uint32_t (*flush)(struct mp2_sim *s, uint32_t *act, uint32_t n, uint32_t kf, uint32_t nact);
     /* a PE instruction done (rc 0 or -1 after sim_fault here): the machine's result, with the
      * fault of the lowest PE in s->fault */
     int (*agree)(struct mp2_sim *s, int rc);
