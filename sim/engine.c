@@ -571,7 +571,7 @@ static int run_batch(mp2_sim *s)
         for (unsigned t = 1; t < e->run_threads; t++)
             e->act[k] += e->act[(size_t)t * e->cap + k];
     /* split over processes: the machine's counts and first fault */
-    const uint32_t kg = s->par ? s->par->flush(s, e->act, e->n, kf) : kf;
+    const uint32_t kg = s->par ? s->par->flush(s, e->act, e->n, kf, nact) : kf;
     for (uint32_t k = 0; k < kg; k++) {
         if (e->b[k].kind == BENT_FILL)
             continue; /* not an instruction */
