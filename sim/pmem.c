@@ -94,12 +94,14 @@ static int pmem_stream(const uint8_t *file, size_t n, const char *path, pmem_sin
     if (mp2_crc32(file, 36) != rd32(file + 36))
         return mp2_error("%s: corrupt header (header checksum mismatch)", path);
     if (version != MP2_PMEM_VERSION)
-        return mp2_error("%s: unsupported .pmem version %u (this reads version %d)", path,
-                         version, MP2_PMEM_VERSION);
+        return mp2_error("%s: unsupported .pmem version %u (this reads versions %d and %d)",
+                         path, version, MP2_PMEM_VERSION, MP2_PMEM_VERSION_CHUNKED);
     if (flags & ~(uint32_t)(MP2_PMEM_F_ZLIB | MP2_PMEM_F_REGS | MP2_PMEM_F_ZSTD) ||
         ((flags & MP2_PMEM_F_ZLIB) && (flags & MP2_PMEM_F_ZSTD)))
         return mp2_error("%s: unknown flags 0x%x", path, flags);
-    if (pes == 0 || bytes == 0 || (uint64_t)pes * bytes > MAX_PMEM_TOTAL)
+    /* no memory with registers: the dump of a program that used none */
+    if (pes == 0 || (bytes == 0 && !(flags & MP2_PMEM_F_REGS)) ||
+        (uint64_t)pes * bytes > MAX_PMEM_TOTAL)
         return mp2_error("%s: impossible size: %u PEs x %u bytes", path, pes, bytes);
     size_t mem = (size_t)pes * bytes;
     size_t want = mem + ((flags & MP2_PMEM_F_REGS) ? regs_bytes(pes) : 0);
@@ -221,6 +223,454 @@ static int pmem_stream(const uint8_t *file, size_t n, const char *path, pmem_sin
     return 0;
 }
 
+/* ------------------------------------------------------------------------------------------
+ * Version 2: chunked images
+ * ---------------------------------------------------------------------------------------- */
+
+enum { MAX_PMEM2_TOTAL_SHIFT = 36, MAX_CHUNK = 1u << 30, CHUNK_TARGET = 4u << 20 };
+
+/* Where a reader gets the file's bytes: held in memory, or read from an open file. */
+typedef struct psrc {
+    const uint8_t *mem;
+    FILE *fp;
+    uint64_t size;
+} psrc;
+
+/* n bytes at off into buf; -1 if they are not all there. */
+static int src_read(const psrc *s, uint64_t off, void *buf, size_t n)
+{
+    if (off > s->size || n > s->size - off)
+        return -1;
+    if (s->mem) {
+        memcpy(buf, s->mem + off, n);
+        return 0;
+    }
+    if (fseeko(s->fp, (off_t)off, SEEK_SET) != 0)
+        return -1;
+    return fread(buf, 1, n, s->fp) == n ? 0 : -1;
+}
+
+static uint64_t rd64(const uint8_t *b)
+{
+    return (uint64_t)rd32(b) | (uint64_t)rd32(b + 4) << 32;
+}
+
+static void wr64(uint8_t *b, uint64_t v)
+{
+    wr32(b, (uint32_t)v);
+    wr32(b + 4, (uint32_t)(v >> 32));
+}
+
+/* CRC-32 of n bytes, in pieces zlib's uInt can hold. */
+static uLong crc_more(uLong c, const uint8_t *d, size_t n)
+{
+    for (size_t at = 0; at < n; at += 1u << 30)
+        c = crc32(c, d + at, (uInt)(n - at < (1u << 30) ? n - at : 1u << 30));
+    return c;
+}
+
+/* A chunked image's header and index, checked. */
+typedef struct chunked {
+    uint32_t pes, bytes, flags, cpes, nchunks, crc_mem;
+    uint8_t *index;          /* nchunks entries of MP2_PMEM2_ENTRY bytes */
+    uint32_t acu[MP2_NREGS]; /* with registers */
+    size_t max_stored;       /* the largest chunk as stored */
+} chunked;
+
+static uint32_t chunk_count(const chunked *c, uint32_t k)
+{
+    uint32_t lo = k * c->cpes;
+    return c->pes - lo < c->cpes ? c->pes - lo : c->cpes;
+}
+
+/* Uncompressed bytes of a chunk of n PEs. */
+static size_t chunk_raw_bytes(uint32_t n, uint32_t bytes, uint32_t flags)
+{
+    return (size_t)n * bytes + ((flags & MP2_PMEM_F_REGS) ? (size_t)n * MP2_NREGS * 4 : 0);
+}
+
+static int chunked_fail(chunked *c)
+{
+    free(c->index);
+    c->index = NULL;
+    return -1;
+}
+
+static int chunked_open(const psrc *s, const char *path, chunked *c)
+{
+    memset(c, 0, sizeof *c);
+    uint8_t h[MP2_PMEM2_HEADER];
+    if (src_read(s, 0, h, sizeof h) != 0)
+        return mp2_error("%s: truncated header (%llu bytes, a chunked .pmem header is %d)", path,
+                         (unsigned long long)s->size, MP2_PMEM2_HEADER);
+    if (mp2_crc32(h, 52) != rd32(h + 52))
+        return mp2_error("%s: corrupt header (header checksum mismatch)", path);
+    c->pes = rd32(h + 12);
+    c->bytes = rd32(h + 16);
+    c->flags = rd32(h + 20);
+    c->cpes = rd32(h + 24);
+    c->nchunks = rd32(h + 28);
+    c->crc_mem = rd32(h + 32);
+    uint64_t ioff = rd64(h + 40);
+    if (c->flags & ~(uint32_t)(MP2_PMEM_F_ZLIB | MP2_PMEM_F_REGS | MP2_PMEM_F_ZSTD) ||
+        ((c->flags & MP2_PMEM_F_ZLIB) && (c->flags & MP2_PMEM_F_ZSTD)))
+        return mp2_error("%s: unknown flags 0x%x", path, c->flags);
+    /* no memory at all is allowed with registers: the dump of a program that used none */
+    if (c->pes == 0 || (c->bytes == 0 && !(c->flags & MP2_PMEM_F_REGS)) ||
+        (uint64_t)c->pes * c->bytes > (UINT64_C(1) << MAX_PMEM2_TOTAL_SHIFT))
+        return mp2_error("%s: impossible size: %u PEs x %u bytes", path, c->pes, c->bytes);
+    if (c->cpes == 0 || c->cpes > c->pes ||
+        chunk_raw_bytes(c->cpes, c->bytes, c->flags) > MAX_CHUNK ||
+        c->nchunks != (c->pes - 1) / c->cpes + 1)
+        return mp2_error("%s: impossible chunking: %u chunks of %u PEs for %u PEs of %u bytes",
+                         path, c->nchunks, c->cpes, c->pes, c->bytes);
+    const size_t ilen = (size_t)c->nchunks * MP2_PMEM2_ENTRY +
+                        ((c->flags & MP2_PMEM_F_REGS) ? MP2_NREGS * 4 : 0);
+    if (ioff < MP2_PMEM2_HEADER || ioff > s->size || s->size - ioff < ilen + 4)
+        return mp2_error("%s: truncated index: header says %u chunks indexed at byte %llu, "
+                         "file has %llu bytes", path, c->nchunks, (unsigned long long)ioff,
+                         (unsigned long long)s->size);
+    if (s->size - ioff > ilen + 4)
+        return mp2_error("%s: %llu bytes of trailing garbage after the index", path,
+                         (unsigned long long)(s->size - ioff - ilen - 4));
+    c->index = mp2_malloc(ilen + 4);
+    if (src_read(s, ioff, c->index, ilen + 4) != 0) {
+        chunked_fail(c);
+        return mp2_error("%s: read error in the index", path);
+    }
+    if (mp2_crc32(c->index, ilen) != rd32(c->index + ilen)) {
+        chunked_fail(c);
+        return mp2_error("%s: corrupt index (index checksum mismatch)", path);
+    }
+    if (c->flags & MP2_PMEM_F_REGS)
+        for (uint32_t r = 0; r < MP2_NREGS; r++)
+            c->acu[r] = rd32(c->index + (size_t)c->nchunks * MP2_PMEM2_ENTRY + 4 * r);
+    /* the chunks lie back to back from the header to the index */
+    uint64_t at = MP2_PMEM2_HEADER;
+    const int codec = c->flags & (MP2_PMEM_F_ZLIB | MP2_PMEM_F_ZSTD);
+    for (uint32_t k = 0; k < c->nchunks; k++) {
+        const uint8_t *e = c->index + (size_t)k * MP2_PMEM2_ENTRY;
+        uint64_t off = rd64(e), st = rd64(e + 8);
+        size_t raw = chunk_raw_bytes(chunk_count(c, k), c->bytes, c->flags);
+        if (off != at || st > ioff - off || (!codec && st != raw) ||
+            st > 2 * (uint64_t)raw + 4096) {
+            chunked_fail(c);
+            return mp2_error("%s: corrupt index: chunk %u lies at byte %llu, %llu bytes "
+                             "(expected at byte %llu, before the index at %llu)", path, k,
+                             (unsigned long long)off, (unsigned long long)st,
+                             (unsigned long long)at, (unsigned long long)ioff);
+        }
+        if (st > c->max_stored)
+            c->max_stored = (size_t)st;
+        at = off + st;
+    }
+    if (at != ioff) {
+        chunked_fail(c);
+        return mp2_error("%s: corrupt index: the chunks end at byte %llu, the index starts at "
+                         "%llu", path, (unsigned long long)at, (unsigned long long)ioff);
+    }
+    return 0;
+}
+
+/* Decode chunk k into out (chunk_raw_bytes of it), checking its CRC; in is scratch space of
+ * max_stored bytes (unused when the image is held in memory). */
+static int chunk_decode(const psrc *s, const char *path, const chunked *c, uint32_t k,
+                        uint8_t *out, uint8_t *in)
+{
+    const uint8_t *e = c->index + (size_t)k * MP2_PMEM2_ENTRY;
+    uint64_t off = rd64(e);
+    size_t st = (size_t)rd64(e + 8);
+    uint32_t n = chunk_count(c, k), lo = k * c->cpes;
+    size_t raw = chunk_raw_bytes(n, c->bytes, c->flags);
+    const uint8_t *src = s->mem ? s->mem + off : in;
+    if (!s->mem && src_read(s, off, in, st) != 0)
+        return mp2_error("%s: chunk %u (PEs %u..%u): read error", path, k, lo, lo + n - 1);
+    const char *why = NULL;
+    if (c->flags & MP2_PMEM_F_ZLIB) {
+        z_stream z;
+        memset(&z, 0, sizeof z);
+        if (inflateInit(&z) != Z_OK) {
+            why = "zlib init failed";
+        } else {
+            z.next_in = (Bytef *)(uintptr_t)src;
+            z.avail_in = (uInt)st;
+            z.next_out = out;
+            z.avail_out = (uInt)raw;
+            int zr = inflate(&z, Z_FINISH);
+            if (zr != Z_STREAM_END || z.avail_out != 0 || z.avail_in != 0)
+                why = zr == Z_STREAM_END || zr == Z_BUF_ERROR ? "wrong length" : zError(zr);
+            inflateEnd(&z);
+        }
+    } else if (c->flags & MP2_PMEM_F_ZSTD) {
+        size_t r = ZSTD_decompress(out, raw, src, st);
+        if (ZSTD_isError(r))
+            why = ZSTD_getErrorName(r);
+        else if (r != raw)
+            why = "wrong length";
+    } else {
+        memcpy(out, src, raw);
+    }
+    if (why)
+        return mp2_error("%s: chunk %u (PEs %u..%u): corrupt compressed data (%s)", path, k, lo,
+                         lo + n - 1, why);
+    uint32_t crc = (uint32_t)crc_more(crc32(0L, Z_NULL, 0), out, raw);
+    if (crc != rd32(e + 16))
+        return mp2_error("%s: chunk %u (PEs %u..%u): checksum mismatch: data has CRC-32 "
+                         "0x%08x, index says 0x%08x", path, k, lo, lo + n - 1, crc,
+                         rd32(e + 16));
+    return 0;
+}
+
+/* What a chunked read hands on, chunk by chunk: PEs [lo, lo + n), their memory (n * bytes)
+ * and registers (64 u32 each, little-endian, or NULL). */
+typedef void (*chunk_fn)(void *ctx, uint32_t lo, uint32_t n, const uint8_t *mem,
+                         const uint8_t *regs);
+
+/* Read the chunks covering PEs [lo, hi) in order, handing each to fn; a whole read (0, pes)
+ * also checks the whole-image CRC against the header's. */
+static int chunked_read(const psrc *s, const char *path, const chunked *c, uint32_t lo,
+                        uint32_t hi, chunk_fn fn, void *ctx)
+{
+    uint8_t *out = mp2_malloc(chunk_raw_bytes(c->cpes, c->bytes, c->flags));
+    uint8_t *in = s->mem ? NULL : mp2_malloc(c->max_stored ? c->max_stored : 1);
+    uLong crc = crc32(0L, Z_NULL, 0);
+    int rc = 0;
+    for (uint32_t k = lo / c->cpes; rc == 0 && k < c->nchunks && k * c->cpes < hi; k++) {
+        rc = chunk_decode(s, path, c, k, out, in);
+        if (rc == 0) {
+            uint32_t n = chunk_count(c, k);
+            crc = crc_more(crc, out, (size_t)n * c->bytes);
+            fn(ctx, k * c->cpes, n, out,
+               (c->flags & MP2_PMEM_F_REGS) ? out + (size_t)n * c->bytes : NULL);
+        }
+    }
+    if (rc == 0 && lo == 0 && hi == c->pes && (uint32_t)crc != c->crc_mem)
+        rc = mp2_error("%s: checksum mismatch: memory has CRC-32 0x%08x, header says 0x%08x",
+                       path, (uint32_t)crc, c->crc_mem);
+    free(out);
+    free(in);
+    return rc;
+}
+
+/* ---- the chunked writer ---- */
+
+struct pmem_writer {
+    mp2_outfile o;
+    char *path;
+    uint32_t pes, bytes, cpes, nchunks, next, k;
+    int regs, codec;
+    uint8_t *chunk;  /* the chunk being filled: memory of cpes PEs, then their registers */
+    uint8_t *cbuf;   /* compressed */
+    size_t ccap;
+    uint8_t *index;
+    uint64_t at;     /* where the next chunk goes */
+    uLong crc_mem;
+    ZSTD_CCtx *zc;
+};
+
+void pmem_writer_abort(pmem_writer *w)
+{
+    if (!w)
+        return;
+    if (w->o.fp)
+        mp2_out_abort(&w->o);
+    if (w->zc)
+        ZSTD_freeCCtx(w->zc);
+    free(w->path);
+    free(w->chunk);
+    free(w->cbuf);
+    free(w->index);
+    free(w);
+}
+
+pmem_writer *pmem_writer_open(const char *path, uint32_t pes, uint32_t bytes, int regs,
+                              int compress, uint32_t chunk_pes)
+{
+    if (pes == 0 || (bytes == 0 && !regs) ||
+        (uint64_t)pes * bytes > (UINT64_C(1) << MAX_PMEM2_TOTAL_SHIFT)) {
+        mp2_error("%s: impossible size: %u PEs x %u bytes", path, pes, bytes);
+        return NULL;
+    }
+    if (compress != MP2_PMEM_RAW && compress != MP2_PMEM_ZLIB && compress != MP2_PMEM_ZSTD) {
+        mp2_error("%s: unknown compression %d", path, compress);
+        return NULL;
+    }
+    const size_t per = (size_t)bytes + (regs ? MP2_NREGS * 4 : 0);
+    if (chunk_pes == 0) {
+        chunk_pes = 1;
+        while ((size_t)chunk_pes * 2 * per <= CHUNK_TARGET && chunk_pes * 2 <= pes)
+            chunk_pes *= 2;
+    }
+    if (chunk_pes > pes)
+        chunk_pes = pes;
+    if ((size_t)chunk_pes * per > MAX_CHUNK) {
+        mp2_error("%s: a chunk of %u PEs x %zu bytes exceeds %u bytes", path, chunk_pes, per,
+                  (unsigned)MAX_CHUNK);
+        return NULL;
+    }
+    pmem_writer *w = mp2_calloc(1, sizeof *w);
+    if (mp2_out_open(&w->o, path) != 0) {
+        free(w);
+        return NULL;
+    }
+    w->path = mp2_strdup(path);
+    w->pes = pes;
+    w->bytes = bytes;
+    w->cpes = chunk_pes;
+    w->nchunks = (pes - 1) / chunk_pes + 1;
+    w->regs = regs != 0;
+    w->codec = compress;
+    const size_t raw = (size_t)chunk_pes * per;
+    w->chunk = mp2_malloc(raw);
+    w->ccap = compress == MP2_PMEM_ZSTD   ? ZSTD_compressBound(raw)
+              : compress == MP2_PMEM_ZLIB ? (size_t)compressBound((uLong)raw)
+                                          : 0;
+    w->cbuf = w->ccap ? mp2_malloc(w->ccap) : NULL;
+    w->index = mp2_calloc((size_t)w->nchunks * MP2_PMEM2_ENTRY + MP2_NREGS * 4 + 4, 1);
+    w->at = MP2_PMEM2_HEADER;
+    w->crc_mem = crc32(0L, Z_NULL, 0);
+    if (compress == MP2_PMEM_ZSTD) {
+        w->zc = ZSTD_createCCtx();
+    }
+    uint8_t hdr[MP2_PMEM2_HEADER];
+    memset(hdr, 0, sizeof hdr);
+    if (fwrite(hdr, 1, sizeof hdr, w->o.fp) != sizeof hdr) {
+        mp2_error("%s: write failed", path);
+        pmem_writer_abort(w);
+        return NULL;
+    }
+    return w;
+}
+
+uint32_t pmem_writer_chunk_pes(const pmem_writer *w)
+{
+    return w->cpes;
+}
+
+uint32_t pmem_writer_crc(const pmem_writer *w)
+{
+    return (uint32_t)w->crc_mem;
+}
+
+/* Compress and write the chunk holding PEs [k cpes, next). */
+static int writer_flush(pmem_writer *w)
+{
+    const uint32_t n = w->next - w->k * w->cpes;
+    const size_t mem = (size_t)n * w->bytes;
+    const size_t raw = chunk_raw_bytes(n, w->bytes, w->regs ? MP2_PMEM_F_REGS : 0);
+    if (w->regs && n < w->cpes) /* a short last chunk: its registers follow its memory */
+        memmove(w->chunk + mem, w->chunk + (size_t)w->cpes * w->bytes,
+                (size_t)n * MP2_NREGS * 4);
+    const uint8_t *out = w->chunk;
+    size_t st = raw;
+    if (w->codec == MP2_PMEM_ZLIB) {
+        uLongf len = (uLongf)w->ccap;
+        if (compress2(w->cbuf, &len, w->chunk, (uLong)raw, 6) != Z_OK)
+            return mp2_error("%s: zlib compression failed", w->path);
+        out = w->cbuf;
+        st = len;
+    } else if (w->codec == MP2_PMEM_ZSTD) {
+        size_t r = ZSTD_compressCCtx(w->zc, w->cbuf, w->ccap, w->chunk, raw, 3);
+        if (ZSTD_isError(r))
+            return mp2_error("%s: zstd compression failed (%s)", w->path, ZSTD_getErrorName(r));
+        out = w->cbuf;
+        st = r;
+    }
+    if (fwrite(out, 1, st, w->o.fp) != st)
+        return mp2_error("%s: write failed", w->path);
+    uint8_t *e = w->index + (size_t)w->k * MP2_PMEM2_ENTRY;
+    wr64(e, w->at);
+    wr64(e + 8, st);
+    wr32(e + 16, (uint32_t)crc_more(crc32(0L, Z_NULL, 0), w->chunk, raw));
+    w->at += st;
+    w->k++;
+    return 0;
+}
+
+int pmem_writer_put(pmem_writer *w, uint32_t pe_lo, uint32_t pe_hi, const uint8_t *base,
+                    size_t stride, const uint8_t *resident, const uint32_t *reg, size_t rp,
+                    size_t rr)
+{
+    if (pe_lo != w->next || pe_hi < pe_lo || pe_hi > w->pes)
+        return mp2_error("%s: PEs %u..%u put out of order (next is PE %u of %u)", w->path,
+                         pe_lo, pe_hi, w->next, w->pes);
+    static const uint8_t zeros[4096];
+    const uintptr_t page0 = (uintptr_t)base / 4096;
+    for (uint32_t i = 0; i < pe_hi - pe_lo; i++) {
+        const uint32_t slot = w->next - w->k * w->cpes;
+        uint8_t *m = w->chunk + (size_t)slot * w->bytes;
+        const uint8_t *src = base + (size_t)i * stride;
+        if (!resident) {
+            memcpy(m, src, w->bytes);
+        } else {
+            /* pages never backed read as zeros: copy zeros for them instead of reading them
+             * (reading would back them) */
+            for (size_t at = 0; at < w->bytes;) {
+                const uintptr_t a = (uintptr_t)(src + at), pg = a / 4096;
+                size_t k = (pg + 1) * 4096 - a;
+                if (k > w->bytes - at)
+                    k = w->bytes - at;
+                memcpy(m + at, (resident[pg - page0] & 1) ? src + at : zeros, k);
+                at += k;
+            }
+        }
+        w->crc_mem = crc_more(w->crc_mem, m, w->bytes);
+        if (w->regs) {
+            uint8_t *r8 = w->chunk + (size_t)w->cpes * w->bytes + (size_t)slot * MP2_NREGS * 4;
+            for (uint32_t r = 0; r < MP2_NREGS; r++)
+                wr32(r8 + 4 * r, reg ? reg[(size_t)i * rp + (size_t)r * rr] : 0);
+        }
+        w->next++;
+        if (w->next - w->k * w->cpes == w->cpes && writer_flush(w) != 0)
+            return -1;
+    }
+    return 0;
+}
+
+int pmem_writer_close(pmem_writer *w, const uint32_t *acu)
+{
+    if (w->next != w->pes) {
+        mp2_error("%s: closed after %u of %u PEs", w->path, w->next, w->pes);
+        pmem_writer_abort(w);
+        return -1;
+    }
+    if (w->k < w->nchunks && writer_flush(w) != 0) { /* the short last chunk */
+        pmem_writer_abort(w);
+        return -1;
+    }
+    size_t ilen = (size_t)w->nchunks * MP2_PMEM2_ENTRY;
+    if (w->regs) {
+        for (uint32_t r = 0; r < MP2_NREGS; r++)
+            wr32(w->index + ilen + 4 * r, acu ? acu[r] : 0);
+        ilen += MP2_NREGS * 4;
+    }
+    wr32(w->index + ilen, mp2_crc32(w->index, ilen));
+    uint8_t hdr[MP2_PMEM2_HEADER];
+    memset(hdr, 0, sizeof hdr);
+    memcpy(hdr, pmem_magic, sizeof pmem_magic);
+    wr32(hdr + 8, MP2_PMEM_VERSION_CHUNKED);
+    wr32(hdr + 12, w->pes);
+    wr32(hdr + 16, w->bytes);
+    wr32(hdr + 20, (w->codec == MP2_PMEM_ZLIB ? MP2_PMEM_F_ZLIB : 0u) |
+                       (w->codec == MP2_PMEM_ZSTD ? MP2_PMEM_F_ZSTD : 0u) |
+                       (w->regs ? MP2_PMEM_F_REGS : 0u));
+    wr32(hdr + 24, w->cpes);
+    wr32(hdr + 28, w->nchunks);
+    wr32(hdr + 32, (uint32_t)w->crc_mem);
+    wr64(hdr + 40, w->at);
+    wr32(hdr + 52, mp2_crc32(hdr, 52));
+    if (fwrite(w->index, 1, ilen + 4, w->o.fp) != ilen + 4 ||
+        fseeko(w->o.fp, 0, SEEK_SET) != 0 || fwrite(hdr, 1, sizeof hdr, w->o.fp) != sizeof hdr) {
+        mp2_error("%s: write failed", w->path);
+        pmem_writer_abort(w);
+        return -1;
+    }
+    int rc = mp2_out_commit(&w->o);
+    w->o.fp = NULL;
+    pmem_writer_abort(w);
+    return rc;
+}
+
 /* pmem_parse collects the payload into one buffer. */
 typedef struct collect {
     uint8_t *buf;
@@ -240,11 +690,46 @@ static void collect_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
     memcpy(c->buf + off, data, n);
 }
 
+/* pmem_parse of a chunked image: each chunk's memory and registers to their place. */
+static void whole_fn(void *ctx, uint32_t lo, uint32_t n, const uint8_t *mem, const uint8_t *regs)
+{
+    mp2_pmem_image *img = ctx;
+    memcpy(img->data + (size_t)lo * img->bytes, mem, (size_t)n * img->bytes);
+    if (regs)
+        for (size_t i = 0; i < (size_t)n * MP2_NREGS; i++)
+            img->regs[(size_t)lo * MP2_NREGS + i] = rd32(regs + 4 * i);
+}
+
+/* The version field of a file held in memory (0 if it is too short to have one). */
+static uint32_t file_version(const uint8_t *file, size_t n)
+{
+    return n >= 12 && memcmp(file, pmem_magic, sizeof pmem_magic) == 0 ? rd32(file + 8) : 0;
+}
+
 int pmem_parse(const uint8_t *file, size_t n, const char *path, mp2_pmem_image *img)
 {
     collect c = {NULL, 0};
     pmem_head h;
     memset(img, 0, sizeof *img);
+    if (file_version(file, n) == MP2_PMEM_VERSION_CHUNKED) {
+        psrc src = {file, NULL, n};
+        chunked ck;
+        if (chunked_open(&src, path, &ck) != 0)
+            return -1;
+        img->pes = ck.pes;
+        img->bytes = ck.bytes;
+        img->data = mp2_malloc((size_t)ck.pes * ck.bytes);
+        if (ck.flags & MP2_PMEM_F_REGS) {
+            img->regs = mp2_malloc((size_t)ck.pes * MP2_NREGS * 4);
+            img->acu_regs = mp2_malloc(MP2_NREGS * 4);
+            memcpy(img->acu_regs, ck.acu, sizeof ck.acu);
+        }
+        int rc = chunked_read(&src, path, &ck, 0, ck.pes, whole_fn, img);
+        free(ck.index);
+        if (rc != 0)
+            pmem_free(img);
+        return rc;
+    }
     if (pmem_stream(file, n, path, collect_sink, NULL, &c, &h) != 0) {
         free(c.buf);
         return -1;
@@ -347,6 +832,17 @@ static int pmem_write_gen(const char *path, uint32_t pes, uint32_t bytes, const 
                           size_t stride, const uint8_t *resident, const uint32_t *reg,
                           size_t rp, size_t rr, const uint32_t *acu, int compress)
 {
+    if (!(compress & MP2_PMEM_SINGLE)) {
+        pmem_writer *w = pmem_writer_open(path, pes, bytes, reg != NULL, compress, 0);
+        if (!w)
+            return -1;
+        if (pmem_writer_put(w, 0, pes, base, stride, resident, reg, rp, rr) != 0) {
+            pmem_writer_abort(w);
+            return -1;
+        }
+        return pmem_writer_close(w, acu);
+    }
+    compress &= ~MP2_PMEM_SINGLE;
     size_t mem = (size_t)pes * bytes;
     size_t total = mem + (reg ? regs_bytes(pes) : 0);
     uint8_t hdr[MP2_PMEM_HEADER];
@@ -489,11 +985,119 @@ static uint8_t *bounded_place(void *ctx, size_t off, size_t *room)
     return d;
 }
 
-static int stream_checked(const mp2_program *p, pmem_sink sink, pmem_place place, void *ctx)
+/* A read of PEs [lo, hi): the memory part's bytes [lo, hi) (of the PE-major image) go to
+ * place at offsets from lo, or to sink at their own offsets. */
+typedef struct ranged {
+    pmem_sink sink;
+    pmem_place place;
+    void *ctx;
+    size_t lo, hi;
+    uint32_t bytes;
+} ranged;
+
+static void put_range(const ranged *r, size_t off, const uint8_t *data, size_t n)
+{
+    size_t a = off > r->lo ? off : r->lo, b = off + n < r->hi ? off + n : r->hi;
+    if (a >= b)
+        return;
+    if (r->sink) {
+        r->sink(r->ctx, a - r->lo, data + (a - off), b - a);
+        return;
+    }
+    while (r->place && a < b) {
+        size_t room = 0;
+        uint8_t *d = r->place(r->ctx, a - r->lo, &room);
+        if (!d || !room)
+            return;
+        size_t k = room < b - a ? room : b - a;
+        memcpy(d, data + (a - off), k);
+        a += k;
+    }
+}
+
+static void ranged_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
+{
+    put_range(ctx, off, data, n);
+}
+
+static void ranged_chunk(void *ctx, uint32_t lo, uint32_t n, const uint8_t *mem,
+                         const uint8_t *regs)
+{
+    const ranged *r = ctx;
+    (void)regs;
+    put_range(r, (size_t)lo * r->bytes, mem, (size_t)n * r->bytes);
+}
+
+/* The directive's PE count, size and CRC against what the image says. */
+static int check_directive(const mp2_program *p, const char *path, uint32_t pes, uint32_t bytes,
+                           uint32_t crc)
+{
+    if (pes != p->pmem.pes)
+        return mp2_error("%s:%u: .pmem says %u PEs but %s holds %u", p->path, p->pmem.line,
+                         p->pmem.pes, path, pes);
+    if (bytes != p->pmem.bytes)
+        return mp2_error("%s:%u: .pmem says %u bytes per PE but %s holds %u", p->path,
+                         p->pmem.line, p->pmem.bytes, path, bytes);
+    if (crc != p->pmem.crc32)
+        return mp2_error("%s:%u: checksum mismatch: %s has CRC-32 0x%08x, .pmem says 0x%08x",
+                         p->path, p->pmem.line, path, crc, p->pmem.crc32);
+    return 0;
+}
+
+/* A chunked image: its header against the directive first, then only the chunks covering
+ * [lo, hi), read from the file. */
+static int read_chunked(const mp2_program *p, const char *path, FILE *fp, uint32_t lo,
+                        uint32_t hi, ranged *r)
+{
+    psrc src = {NULL, fp, 0};
+    if (fseeko(fp, 0, SEEK_END) != 0)
+        return mp2_error("%s: cannot seek", path);
+    off_t end = ftello(fp);
+    if (end < 0)
+        return mp2_error("%s: cannot seek", path);
+    src.size = (uint64_t)end;
+    chunked ck;
+    directive_context(p);
+    int rc = chunked_open(&src, path, &ck);
+    mp2_error_context(NULL);
+    if (rc != 0)
+        return -1;
+    rc = check_directive(p, path, ck.pes, ck.bytes, ck.crc_mem);
+    if (rc == 0) {
+        directive_context(p);
+        rc = chunked_read(&src, path, &ck, lo, hi, ranged_chunk, r);
+        mp2_error_context(NULL);
+    }
+    free(ck.index);
+    return rc;
+}
+
+static int load_checked(const mp2_program *p, uint32_t lo, uint32_t hi, pmem_sink sink,
+                        pmem_place place, void *ctx)
 {
     if (!p->pmem.present)
         return mp2_error("%s: no .pmem directive", p->path);
+    if (lo >= hi || hi > p->pmem.pes)
+        return mp2_error("%s:%u: PE range %u..%u is outside the image's %u PEs", p->path,
+                         p->pmem.line, lo, hi, p->pmem.pes);
     char *path = trace_resolve(p, p->pmem.file);
+    const size_t bytes = p->pmem.bytes;
+    ranged r = {sink, sink ? NULL : place, ctx, lo * bytes, hi * bytes, p->pmem.bytes};
+    /* which form: the version field says */
+    FILE *fp = fopen(path, "rb");
+    uint8_t head[12];
+    int chunked_form = fp && fread(head, 1, sizeof head, fp) == sizeof head &&
+                       file_version(head, sizeof head) == MP2_PMEM_VERSION_CHUNKED;
+    int rc;
+    if (chunked_form) {
+        rc = read_chunked(p, path, fp, lo, hi, &r);
+        fclose(fp);
+        free(path);
+        return rc;
+    }
+    if (fp)
+        fclose(fp);
+    /* a single stream: decoded whole (and checked whole); the range's part is kept */
     uint8_t *file = NULL;
     size_t n;
     pmem_head h = {0, 0, 0, 0, 0, 0};
@@ -501,22 +1105,16 @@ static int stream_checked(const mp2_program *p, pmem_sink sink, pmem_place place
      * the stream, before the sink sees more than the directive's bytes */
     forward f = {sink, ctx, (size_t)p->pmem.pes * p->pmem.bytes};
     bounded b = {place, ctx, f.mem};
+    const int whole = lo == 0 && hi == p->pmem.pes;
     directive_context(p);
-    int rc = mp2_read_file(path, &file, &n);
+    rc = mp2_read_file(path, &file, &n);
     if (rc == 0)
-        rc = place ? pmem_stream(file, n, path, drop_sink, bounded_place, &b, &h)
-                   : pmem_stream(file, n, path, forward_sink, NULL, &f, &h);
+        rc = !whole  ? pmem_stream(file, n, path, ranged_sink, NULL, &r, &h)
+             : place ? pmem_stream(file, n, path, drop_sink, bounded_place, &b, &h)
+                     : pmem_stream(file, n, path, forward_sink, NULL, &f, &h);
     mp2_error_context(NULL);
-    uint32_t pes = h.pes, bytes = h.bytes, crc = h.crc_mem;
-    if (rc == 0 && pes != p->pmem.pes)
-        rc = mp2_error("%s:%u: .pmem says %u PEs but %s holds %u", p->path, p->pmem.line,
-                       p->pmem.pes, path, pes);
-    else if (rc == 0 && bytes != p->pmem.bytes)
-        rc = mp2_error("%s:%u: .pmem says %u bytes per PE but %s holds %u", p->path,
-                       p->pmem.line, p->pmem.bytes, path, bytes);
-    else if (rc == 0 && crc != p->pmem.crc32)
-        rc = mp2_error("%s:%u: checksum mismatch: %s has CRC-32 0x%08x, .pmem says 0x%08x",
-                       p->path, p->pmem.line, path, crc, p->pmem.crc32);
+    if (rc == 0)
+        rc = check_directive(p, path, h.pes, h.bytes, h.crc_mem);
     free(file);
     free(path);
     return rc;
@@ -524,12 +1122,18 @@ static int stream_checked(const mp2_program *p, pmem_sink sink, pmem_place place
 
 int trace_stream_pmem(const mp2_program *p, pmem_sink sink, void *ctx)
 {
-    return stream_checked(p, sink, NULL, ctx);
+    return load_checked(p, 0, p->pmem.present ? p->pmem.pes : 1, sink, NULL, ctx);
 }
 
 int trace_place_pmem(const mp2_program *p, pmem_place place, void *ctx)
 {
-    return stream_checked(p, NULL, place, ctx);
+    return load_checked(p, 0, p->pmem.present ? p->pmem.pes : 1, NULL, place, ctx);
+}
+
+int trace_place_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
+                           pmem_place place, void *ctx)
+{
+    return load_checked(p, pe_lo, pe_hi, NULL, place, ctx);
 }
 
 char *trace_resolve(const mp2_program *p, const char *file)

@@ -324,13 +324,19 @@ static void make_image(mp2_pmem_image *img, uint32_t pes, uint32_t bytes, int re
 static void test_pmem_round_trip(void **state)
 {
     (void)state;
-    for (int z = 0; z < 2; z++)
+    /* every codec, with and without registers, chunked and in the old single stream */
+    for (int z = 0; z < 6; z++)
         for (int regs = 0; regs < 2; regs++) {
             char path[512];
             snprintf(path, sizeof path, "%s/rt%d%d.pmem", tmpdir, z, regs);
             mp2_pmem_image a, b;
             make_image(&a, 64, 100, regs);
-            assert_int_equal(pmem_write(path, &a, z), 0);
+            assert_int_equal(pmem_write(path, &a, z % 3 | (z >= 3 ? MP2_PMEM_SINGLE : 0)), 0);
+            uint8_t *f;
+            size_t n;
+            assert_int_equal(mp2_read_file(path, &f, &n), 0);
+            assert_int_equal(f[8], z >= 3 ? 1 : 2); /* the version field */
+            free(f);
             assert_int_equal(pmem_read(path, &b), 0);
             assert_int_equal(b.pes, 64);
             assert_int_equal(b.bytes, 100);
@@ -362,7 +368,7 @@ static void damaged(const char *path, mutation m, int zlib)
 {
     mp2_pmem_image a;
     make_image(&a, 16, 32, 0);
-    assert_int_equal(pmem_write(path, &a, zlib), 0);
+    assert_int_equal(pmem_write(path, &a, zlib | MP2_PMEM_SINGLE), 0);
     pmem_free(&a);
     uint8_t *f;
     size_t n;
@@ -393,7 +399,7 @@ typedef struct bad_pmem {
 static const bad_pmem bad_pmems[] = {
     {MUT_TRUNC_HDR, 0, "truncated header (20 bytes, a .pmem header is 40)"},
     {MUT_MAGIC, 0, "not a .pmem file (bad magic)"},
-    {MUT_VERSION, 0, "unsupported .pmem version 9 (this reads version 1)"},
+    {MUT_VERSION, 0, "unsupported .pmem version 9 (this reads versions 1 and 2)"},
     {MUT_HDRCRC, 0, "corrupt header (header checksum mismatch)"},
     {MUT_TRUNC_DATA, 0, "truncated: header says 512 payload bytes, file has 507"},
     {MUT_TRAILING, 0, "3 bytes of trailing garbage after the payload"},
@@ -459,14 +465,14 @@ static void test_bad_pmem(void **state)
 static void test_pmem_stream(void **state)
 {
     (void)state;
-    for (int z = 0; z < 4; z++) {
+    for (int z = 0; z < 8; z++) { /* z & 4: the old single stream */
         char ppath[512], tpath[512], text[512];
         mp2_pmem_image a;
         /* 1.2 MB: several inflate chunks; z >= 2: a dump file with registers after the
          * memory, of which only the memory is delivered (and checked against .pmem) */
-        make_image(&a, 4096, 300, z >= 2);
+        make_image(&a, 4096, 300, z & 2);
         snprintf(ppath, sizeof ppath, "%s/s%d.pmem", tmpdir, z);
-        assert_int_equal(pmem_write(ppath, &a, z & 1), 0);
+        assert_int_equal(pmem_write(ppath, &a, (z & 1) | (z & 4 ? MP2_PMEM_SINGLE : 0)), 0);
         snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=s%d.pmem pes=4096 bytes=300 crc32=0x%08x\n",
                  z, pmem_crc(&a));
         snprintf(tpath, sizeof tpath, "%s/s%d.trace", tmpdir, z);
@@ -644,6 +650,276 @@ static void test_pmem_named_by_directive(void **state)
     }
 }
 
+/* ---- chunked images: the writer one range at a time, range reads ---- */
+
+enum { CK_PES = 100, CK_BYTES = 50, CK_CHUNK = 8 };
+
+/* Write make_image(CK_PES, CK_BYTES, regs) with the range writer, chunk CK_CHUNK, in puts of
+ * uneven lengths that do not follow the chunks; returns the image's CRC. */
+static uint32_t write_chunked(const char *path, int compress, int regs, mp2_pmem_image *a)
+{
+    make_image(a, CK_PES, CK_BYTES, regs);
+    pmem_writer *w = pmem_writer_open(path, CK_PES, CK_BYTES, regs, compress, CK_CHUNK);
+    assert_non_null(w);
+    assert_int_equal(pmem_writer_chunk_pes(w), CK_CHUNK);
+    static const uint32_t steps[] = {1, 5, 13, 8, 0, 2, 30, 7, 34};
+    uint32_t at = 0;
+    for (size_t i = 0; i < sizeof steps / sizeof steps[0]; i++) {
+        const uint32_t hi = at + steps[i];
+        assert_int_equal(pmem_writer_put(w, at, hi, a->data + (size_t)at * CK_BYTES, CK_BYTES,
+                                         NULL, regs ? a->regs + (size_t)at * MP2_NREGS : NULL,
+                                         MP2_NREGS, 1), 0);
+        at = hi;
+    }
+    assert_int_equal(at, CK_PES);
+    uint32_t crc = pmem_writer_crc(w);
+    assert_int_equal(crc, pmem_crc(a));
+    assert_int_equal(pmem_writer_close(w, a->acu_regs), 0);
+    return crc;
+}
+
+static void test_chunked_writer(void **state)
+{
+    (void)state;
+    for (int z = 0; z < 3; z++)
+        for (int regs = 0; regs < 2; regs++) {
+            char path[512];
+            snprintf(path, sizeof path, "%s/w%d%d.pmem", tmpdir, z, regs);
+            mp2_pmem_image a, b;
+            write_chunked(path, z, regs, &a);
+            assert_int_equal(pmem_read(path, &b), 0);
+            assert_int_equal(b.pes, CK_PES);
+            assert_int_equal(b.bytes, CK_BYTES);
+            assert_memory_equal(a.data, b.data, CK_PES * CK_BYTES);
+            if (regs) {
+                assert_memory_equal(a.regs, b.regs, CK_PES * MP2_NREGS * 4);
+                assert_memory_equal(a.acu_regs, b.acu_regs, MP2_NREGS * 4);
+            }
+            pmem_free(&a);
+            pmem_free(&b);
+        }
+    /* the same bytes whatever the puts: one put of everything gives the same file */
+    char p1[512], p2[512];
+    mp2_pmem_image a;
+    snprintf(p1, sizeof p1, "%s/w21.pmem", tmpdir);
+    snprintf(p2, sizeof p2, "%s/whole.pmem", tmpdir);
+    make_image(&a, CK_PES, CK_BYTES, 1);
+    pmem_writer *w = pmem_writer_open(p2, CK_PES, CK_BYTES, 1, MP2_PMEM_ZSTD, CK_CHUNK);
+    assert_int_equal(pmem_writer_put(w, 0, CK_PES, a.data, CK_BYTES, NULL, a.regs, MP2_NREGS, 1), 0);
+    assert_int_equal(pmem_writer_close(w, a.acu_regs), 0);
+    uint8_t *f1, *f2;
+    size_t n1, n2;
+    assert_int_equal(mp2_read_file(p1, &f1, &n1), 0);
+    assert_int_equal(mp2_read_file(p2, &f2, &n2), 0);
+    assert_int_equal(n1, n2);
+    assert_memory_equal(f1, f2, n1);
+    free(f1);
+    free(f2);
+    /* misuse: a put out of order, a close before the last PE (no file is left) */
+    snprintf(p2, sizeof p2, "%s/partial.pmem", tmpdir);
+    w = pmem_writer_open(p2, CK_PES, CK_BYTES, 0, MP2_PMEM_RAW, 0);
+    assert_non_null(w);
+    assert_int_equal(pmem_writer_chunk_pes(w), 64); /* the default: a power of two, <= pes */
+    mp2_set_progname("tinspect");
+    mp2_capture_errors(errbuf, sizeof errbuf);
+    assert_int_equal(pmem_writer_put(w, 3, 5, a.data, CK_BYTES, NULL, NULL, 0, 0), -1);
+    mp2_capture_errors(NULL, 0);
+    assert_non_null(strstr(errbuf, "PEs 3..5 put out of order (next is PE 0 of 100)"));
+    assert_int_equal(pmem_writer_put(w, 0, 10, a.data, CK_BYTES, NULL, NULL, 0, 0), 0);
+    mp2_capture_errors(errbuf, sizeof errbuf);
+    assert_int_equal(pmem_writer_close(w, NULL), -1);
+    mp2_capture_errors(NULL, 0);
+    assert_non_null(strstr(errbuf, "partial.pmem: closed after 10 of 100 PEs"));
+    assert_int_equal(access(p2, F_OK), -1);
+    pmem_free(&a);
+}
+
+/* A place that gives at most `room` bytes at a time into a buffer of the range. */
+typedef struct range_buf {
+    uint8_t *buf;
+    size_t size, room;
+    size_t calls;
+} range_buf;
+
+static uint8_t *range_place(void *ctx, size_t off, size_t *room)
+{
+    range_buf *r = ctx;
+    assert_true(off < r->size);
+    r->calls++;
+    *room = r->size - off < r->room ? r->size - off : r->room;
+    return r->buf + off;
+}
+
+static void write_ck_trace(const char *tpath, const char *pmem, uint32_t crc)
+{
+    char text[512];
+    snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=%s pes=%d bytes=%d crc32=0x%08x\n",
+             pmem, CK_PES, CK_BYTES, crc);
+    write_text(tpath, text);
+}
+
+/* Range reads of chunked and single-stream images: every range, across chunk boundaries,
+ * gets exactly its PEs' bytes at offsets from its first PE. */
+static void test_pmem_range(void **state)
+{
+    (void)state;
+    static const uint32_t ranges[][2] = {{0, CK_PES}, {0, 1}, {3, 5}, {7, 9}, {8, 16},
+                                         {15, 41}, {95, CK_PES}, {99, CK_PES}, {40, 48}};
+    for (int form = 0; form < 4; form++) { /* chunked zstd, chunked raw, single zlib, raw */
+        char ppath[512], tpath[512], name[64];
+        snprintf(name, sizeof name, "r%d.pmem", form);
+        snprintf(ppath, sizeof ppath, "%s/%s", tmpdir, name);
+        snprintf(tpath, sizeof tpath, "%s/r%d.trace", tmpdir, form);
+        mp2_pmem_image a;
+        if (form < 2) {
+            write_chunked(ppath, form == 0 ? MP2_PMEM_ZSTD : MP2_PMEM_RAW, form == 0, &a);
+        } else {
+            make_image(&a, CK_PES, CK_BYTES, form == 2);
+            assert_int_equal(pmem_write(ppath, &a, (form == 2) | MP2_PMEM_SINGLE), 0);
+        }
+        write_ck_trace(tpath, name, pmem_crc(&a));
+        mp2_program p;
+        assert_int_equal(trace_load(&p, tpath), 0);
+        for (size_t i = 0; i < sizeof ranges / sizeof ranges[0]; i++) {
+            const uint32_t lo = ranges[i][0], hi = ranges[i][1];
+            range_buf r = {mp2_calloc((size_t)(hi - lo) * CK_BYTES, 1),
+                           (size_t)(hi - lo) * CK_BYTES, 17, 0};
+            if (trace_place_pmem_range(&p, lo, hi, range_place, &r) != 0)
+                fail_msg("form %d range %u..%u failed", form, lo, hi);
+            assert_memory_equal(r.buf, a.data + (size_t)lo * CK_BYTES, r.size);
+            assert_true(r.calls >= (r.size + 16) / 17); /* windows of at most 17 bytes */
+            free(r.buf);
+        }
+        /* outside the image: one line */
+        uint8_t one[CK_BYTES];
+        range_buf r = {one, sizeof one, sizeof one, 0};
+        mp2_set_progname("tinspect");
+        mp2_capture_errors(errbuf, sizeof errbuf);
+        assert_int_equal(trace_place_pmem_range(&p, 99, 101, range_place, &r), -1);
+        mp2_capture_errors(NULL, 0);
+        assert_non_null(strstr(errbuf, ":2: PE range 99..101 is outside the image's 100 PEs"));
+        trace_free(&p);
+        pmem_free(&a);
+    }
+}
+
+/* Damage to one chunk: a read of that chunk is one line naming the file and the chunk; a
+ * range elsewhere still reads (only the covering chunks are decoded).  A truncated or
+ * damaged index is one line too. */
+static void test_chunked_damage(void **state)
+{
+    (void)state;
+    for (int z = 0; z < 3; z++) {
+        for (int m = 0; m < 4; m++) {
+            char ppath[512], tpath[512], name[64], want[1400];
+            snprintf(name, sizeof name, "d%d%d.pmem", z, m);
+            snprintf(ppath, sizeof ppath, "%s/%s", tmpdir, name);
+            snprintf(tpath, sizeof tpath, "%s/d%d%d.trace", tmpdir, z, m);
+            mp2_pmem_image a;
+            uint32_t crc = write_chunked(ppath, z, 0, &a);
+            uint8_t *f;
+            size_t n;
+            assert_int_equal(mp2_read_file(ppath, &f, &n), 0);
+            /* chunk 1 starts where the index's entry 1 says */
+            uint64_t ioff = 0, c1 = 0, s1 = 0;
+            for (int i = 7; i >= 0; i--)
+                ioff = ioff << 8 | f[40 + i];
+            for (int i = 7; i >= 0; i--) {
+                c1 = c1 << 8 | (uint64_t)f[ioff + MP2_PMEM2_ENTRY + (uint64_t)i];
+                s1 = s1 << 8 | (uint64_t)f[ioff + MP2_PMEM2_ENTRY + 8 + (uint64_t)i];
+            }
+            const char *what;
+            if (m == 0) { /* a byte inside chunk 1 */
+                f[c1 + s1 / 2] ^= 0x5a;
+                what = z == MP2_PMEM_RAW ? "chunk 1 (PEs 8..15): checksum mismatch: data has CRC-32"
+                                         : "chunk 1 (PEs 8..15): ";
+            } else if (m == 1) { /* the file cut inside the index */
+                n -= 10;
+                what = "truncated index: header says 13 chunks indexed at byte";
+            } else if (m == 2) { /* a byte of the index */
+                f[ioff + 2 * MP2_PMEM2_ENTRY + 16] ^= 1;
+                what = "corrupt index (index checksum mismatch)";
+            } else { /* the header */
+                f[24] ^= 1;
+                what = "corrupt header (header checksum mismatch)";
+            }
+            FILE *fp = fopen(ppath, "wb");
+            assert_non_null(fp);
+            fwrite(f, 1, n, fp);
+            fclose(fp);
+            free(f);
+            write_ck_trace(tpath, name, crc);
+            mp2_program p;
+            assert_int_equal(trace_load(&p, tpath), 0);
+            range_buf r = {mp2_calloc(CK_PES * CK_BYTES, 1), CK_PES * CK_BYTES,
+                           CK_PES * CK_BYTES, 0};
+            mp2_set_progname("tinspect");
+            for (int how = 0; how < 3; how++) {
+                mp2_capture_errors(errbuf, sizeof errbuf);
+                int rc = how == 0   ? trace_place_pmem_range(&p, 4, 12, range_place, &r)
+                         : how == 1 ? trace_place_pmem(&p, range_place, &r)
+                                    : trace_stream_pmem(&p, count_sink, &(size_t){0});
+                mp2_capture_errors(NULL, 0);
+                snprintf(want, sizeof want, "tinspect: %s:2: %s: %s", tpath, ppath, what);
+                if (rc != -1 || strncmp(errbuf, want, strlen(want)) != 0)
+                    fail_msg("form %d damage %d read %d: rc %d\n  got:  %s\n  want: %s", z, m,
+                             how, rc, errbuf, want);
+                const char *nl = strchr(errbuf, '\n'); /* one line */
+                assert_true(!nl || nl[1] == '\0');
+            }
+            /* the whole-image reader says it the same way, without the directive */
+            mp2_pmem_image b;
+            mp2_capture_errors(errbuf, sizeof errbuf);
+            assert_int_equal(pmem_read(ppath, &b), -1);
+            mp2_capture_errors(NULL, 0);
+            snprintf(want, sizeof want, "tinspect: %s: %s", ppath, what);
+            if (strncmp(errbuf, want, strlen(want)) != 0)
+                fail_msg("form %d damage %d whole: got %s want %s", z, m, errbuf, want);
+            if (m == 0) { /* PEs 16..99 do not need chunk 1 */
+                r.size = (CK_PES - 16) * CK_BYTES;
+                assert_int_equal(trace_place_pmem_range(&p, 16, CK_PES, range_place, &r), 0);
+                assert_memory_equal(r.buf, a.data + 16 * CK_BYTES, r.size);
+                r.size = 8 * CK_BYTES;
+                assert_int_equal(trace_place_pmem_range(&p, 0, 8, range_place, &r), 0);
+                assert_memory_equal(r.buf, a.data, r.size);
+            }
+            free(r.buf);
+            trace_free(&p);
+            pmem_free(&a);
+        }
+    }
+}
+
+/* The committed traces' images are version 1 single streams: they load whole and by range,
+ * and the range reads agree with the whole image. */
+static void test_old_images_load(void **state)
+{
+    (void)state;
+    static const char *const traces[] = {"traces/core_image.trace", "traces/example.trace",
+                                         "traces/frames/head64_wt_1k.trace"};
+    for (size_t t = 0; t < sizeof traces / sizeof traces[0]; t++) {
+        mp2_program p;
+        mp2_pmem_image img;
+        assert_int_equal(trace_load(&p, traces[t]), 0);
+        char *path = trace_resolve(&p, p.pmem.file);
+        uint8_t *f;
+        size_t n;
+        assert_int_equal(mp2_read_file(path, &f, &n), 0);
+        assert_int_equal(f[8], 1);
+        free(f);
+        free(path);
+        assert_int_equal(trace_load_pmem(&p, &img), 0);
+        const uint32_t lo = p.pmem.pes / 3, hi = p.pmem.pes / 3 * 2 + 1;
+        range_buf r = {mp2_calloc((size_t)(hi - lo) * p.pmem.bytes, 1),
+                       (size_t)(hi - lo) * p.pmem.bytes, 1000, 0};
+        assert_int_equal(trace_place_pmem_range(&p, lo, hi, range_place, &r), 0);
+        assert_memory_equal(r.buf, img.data + (size_t)lo * p.pmem.bytes, r.size);
+        free(r.buf);
+        pmem_free(&img);
+        trace_free(&p);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -658,6 +934,10 @@ int main(void)
         cmocka_unit_test(test_mutations_never_crash),
         cmocka_unit_test(test_number_syntax),
         cmocka_unit_test(test_pmem_named_by_directive),
+        cmocka_unit_test(test_chunked_writer),
+        cmocka_unit_test(test_pmem_range),
+        cmocka_unit_test(test_chunked_damage),
+        cmocka_unit_test(test_old_images_load),
     };
     return cmocka_run_group_tests_name("trace", tests, setup, teardown);
 }

@@ -1,11 +1,15 @@
 #!/usr/bin/env bash
 # check-identity.sh — the simulator of two builds on every committed trace, outputs compared
 # byte for byte: exit status, stderr, stats JSON (less its "host" object, the only part that
-# is not deterministic), profile TSV, end-state dump (.pmem) and, where the trace names an
-# .output, the image PNG.  One line per trace, then "identity: N traces, M differ".  Then, if
+# is not deterministic), profile TSV, end-state dump (.pmem, by content: see below) and, where
+# the trace names an .output, the image PNG.  One line per trace, then "identity: N traces, M differ".  Then, if
 # both folders hold pwarp, it regenerates a few frames with each (head phantom 64³, 1024 PEs:
 # wz, wt, wzo with --lb static, wto with --lb dynamic --precomposite) and compares every file
 # written (.trace, .pmem, PNGs, the JSON less "host"): "identity: N frames, M differ".
+# .pmem files are compared by what they hold (PE count, bytes per PE, CRC-32 of the memory
+# and of the registers, as BIN_B's `tinspect pmem` reads them), not by their bytes: the file
+# form (single stream or chunked) may differ between the builds; every other file byte for
+# byte.
 #   tools/check-identity.sh BIN_A BIN_B [OUTDIR]   (BIN_x: a folder holding mp2sim)
 # Exit status 0 if no trace differs, 1 otherwise, 2 on bad arguments.
 set -u
@@ -14,6 +18,10 @@ if [ $# -lt 2 ] || [ ! -x "$1/mp2sim" ] || [ ! -x "$2/mp2sim" ]; then
     exit 2
 fi
 A=$1 B=$2
+if [ ! -x "$B/tinspect" ]; then
+    echo "check-identity: $B/tinspect is needed to compare .pmem contents" >&2
+    exit 2
+fi
 out=${3:-}
 if [ -z "$out" ]; then
     out=$(mktemp -d)
@@ -22,6 +30,19 @@ fi
 mkdir -p "$out/a" "$out/b"
 
 # stats JSON without the "host" member (jq keeps key order; -S would not be needed)
+# two files the same? .pmem by content (BIN_B's reader takes both forms), the rest by bytes
+same_file() {
+    case $1 in
+    *.pmem)
+        [ -f "$1" ] && [ -f "$2" ] || return 1
+        local ca cb
+        ca=$("$B/tinspect" pmem "$1" 2>&1 | grep '^content:') || return 1
+        cb=$("$B/tinspect" pmem "$2" 2>&1 | grep '^content:') || return 1
+        [ "$ca" = "$cb" ] ;;
+    *) cmp -s "$1" "$2" ;;
+    esac
+}
+
 strip_host() { jq 'del(.host)' "$1" > "$1.nohost" 2>/dev/null || cp "$1" "$1.nohost"; }
 
 run_one() { # BIN SIDE TRACE NAME
@@ -44,7 +65,7 @@ for t in traces/*.trace traces/bench/*.trace traces/frames/*.trace; do
     for ext in rc stderr json.nohost prof dump.pmem png; do
         fa="$out/a/$name.$ext" fb="$out/b/$name.$ext"
         if [ -f "$fa" ] || [ -f "$fb" ]; then
-            cmp -s "$fa" "$fb" || diffs+=("$ext")
+            same_file "$fa" "$fb" || diffs+=("$ext")
         fi
     done
     n=$((n + 1))
@@ -80,7 +101,7 @@ if [ -x "$A/pwarp" ] && [ -x "$B/pwarp" ]; then
         diffs=() files=()
         for f in $(cd "$out/frames/a" && ls "$name".* | grep -v -e '\.json$' -e '\.stdout$'); do
             files+=("${f#$name.}")
-            cmp -s "$out/frames/a/$f" "$out/frames/b/$f" || diffs+=("${f#$name.}")
+            same_file "$out/frames/a/$f" "$out/frames/b/$f" || diffs+=("${f#$name.}")
         done
         fn=$((fn + 1))
         if [ ${#diffs[@]} -eq 0 ]; then

@@ -84,8 +84,16 @@ static void usage(FILE *fp)
             "                               differs by more than N (default 1), else 1\n"
             "  isa [--markdown]             the instruction set reference (from isa.def)\n"
             "  mkpmem OUT.pmem --pes P --bytes B [--fill zero|index|random:SEED] [--zlib]\n"
+            "       [--chunk-pes C] [--single]\n"
             "                               write a PE memory image for a hand-written trace\n"
-            "                               and print the .pmem directive that names it\n"
+            "                               and print the .pmem directive that names it;\n"
+            "                               chunked (C PEs per chunk, default about 4 MiB),\n"
+            "                               --single: the version 1 single stream\n"
+            "  pmem FILE.pmem               what an image holds: a \"content:\" line (PEs,\n"
+            "                               bytes per PE, CRC-32 of the memory, of the PE\n"
+            "                               registers and of the ACU registers: equal for\n"
+            "                               equal contents whatever the form) and a \"form:\"\n"
+            "                               line (version, chunks, compression)\n"
             "\n"
             "Exit status: 0 ok, 2 bad input (one line: file:line:col: what is wrong).\n");
 }
@@ -463,8 +471,8 @@ static int fill_image(mp2_pmem_image *img, const char *fill)
 static int cmd_mkpmem(int argc, char **argv)
 {
     const char *out = NULL, *fill = "zero";
-    uint32_t pes = 0, bytes = 0;
-    int zlib = 0;
+    uint32_t pes = 0, bytes = 0, chunk = 0;
+    int zlib = 0, single = 0;
     for (int i = 0; i < argc; i++) {
         const char *a = argv[i];
         if (strcmp(a, "--pes") == 0) {
@@ -477,6 +485,11 @@ static int cmd_mkpmem(int argc, char **argv)
             fill = argv[++i];
         } else if (strcmp(a, "--zlib") == 0) {
             zlib = 1;
+        } else if (strcmp(a, "--single") == 0) {
+            single = 1;
+        } else if (strcmp(a, "--chunk-pes") == 0) {
+            if (parse_count(a, i + 1 < argc ? argv[++i] : NULL, 1, 1u << 20, &chunk) != 0)
+                return MP2_EXIT_INPUT;
         } else if (a[0] != '-' && !out) {
             out = a;
         } else {
@@ -493,8 +506,16 @@ static int cmd_mkpmem(int argc, char **argv)
     int rc = fill_image(&img, fill);
     if (rc == 0)
         rc = mp2_out_check(out);
-    if (rc == 0)
-        rc = pmem_write(out, &img, zlib);
+    if (rc == 0 && single) {
+        rc = pmem_write(out, &img, zlib | MP2_PMEM_SINGLE);
+    } else if (rc == 0) {
+        pmem_writer *w = pmem_writer_open(out, pes, bytes, 0, zlib, chunk);
+        rc = w ? pmem_writer_put(w, 0, pes, img.data, bytes, NULL, NULL, 0, 0) : -1;
+        if (rc == 0)
+            rc = pmem_writer_close(w, NULL);
+        else
+            pmem_writer_abort(w);
+    }
     if (rc == 0) {
         const char *base = strrchr(out, '/');
         printf(".pmem file=%s pes=%u bytes=%u crc32=0x%08x\n", base ? base + 1 : out, pes,
@@ -502,6 +523,61 @@ static int cmd_mkpmem(int argc, char **argv)
     }
     pmem_free(&img);
     return rc == 0 ? 0 : MP2_EXIT_INPUT;
+}
+
+/* ---- pmem ---- */
+
+static uint32_t le32(const uint8_t *b)
+{
+    return (uint32_t)b[0] | (uint32_t)b[1] << 8 | (uint32_t)b[2] << 16 | (uint32_t)b[3] << 24;
+}
+
+static int cmd_pmem(int argc, char **argv)
+{
+    if (argc != 1) {
+        mp2_error("pmem: expected one FILE.pmem (see tinspect --help)");
+        return MP2_EXIT_INPUT;
+    }
+    mp2_pmem_image img;
+    if (pmem_read(argv[0], &img) != 0)
+        return MP2_EXIT_INPUT;
+    printf("content: pes=%u bytes=%u mem_crc32=0x%08x", img.pes, img.bytes, pmem_crc(&img));
+    if (img.regs) {
+        /* the registers as the file holds them: little-endian, PE-major */
+        size_t n = (size_t)img.pes * MP2_NREGS;
+        uint8_t *b = mp2_malloc(n * 4);
+        for (size_t i = 0; i < n; i++)
+            for (int k = 0; k < 4; k++)
+                b[4 * i + (size_t)k] = (uint8_t)(img.regs[i] >> (8 * k));
+        printf(" regs_crc32=0x%08x", mp2_crc32(b, n * 4));
+        for (size_t i = 0; i < MP2_NREGS; i++)
+            for (int k = 0; k < 4; k++)
+                b[4 * i + (size_t)k] = (uint8_t)(img.acu_regs[i] >> (8 * k));
+        printf(" acu_crc32=0x%08x\n", mp2_crc32(b, MP2_NREGS * 4));
+        free(b);
+    } else {
+        printf(" regs=none\n");
+    }
+    pmem_free(&img);
+    /* the form, from the header (pmem_read has checked it) */
+    FILE *fp = fopen(argv[0], "rb");
+    uint8_t h[32];
+    if (!fp || fread(h, 1, sizeof h, fp) != sizeof h) {
+        if (fp)
+            fclose(fp);
+        mp2_error("%s: read error", argv[0]);
+        return MP2_EXIT_INPUT;
+    }
+    fclose(fp);
+    uint32_t flags = le32(h + 20);
+    const char *codec = (flags & MP2_PMEM_F_ZLIB)   ? "zlib"
+                        : (flags & MP2_PMEM_F_ZSTD) ? "zstd"
+                                                    : "stored";
+    if (le32(h + 8) == MP2_PMEM_VERSION_CHUNKED)
+        printf("form: version 2, %u chunks of %u PEs, %s\n", le32(h + 28), le32(h + 24), codec);
+    else
+        printf("form: version 1, one stream, %s\n", codec);
+    return 0;
 }
 
 /* ---- imgdiff ---- */
@@ -571,6 +647,7 @@ static const verb verbs[] = {
     {"summary", cmd_summary},
     {"isa", cmd_isa},
     {"mkpmem", cmd_mkpmem},
+    {"pmem", cmd_pmem},
     {"imgdiff", cmd_imgdiff},
     {"annotate", NULL},
     {"hot", NULL},

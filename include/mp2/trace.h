@@ -12,7 +12,7 @@
 
 #include "mp2/isa.h"
 
-enum { MP2_TRACE_VERSION = 1, MP2_PMEM_VERSION = 1 };
+enum { MP2_TRACE_VERSION = 1, MP2_PMEM_VERSION = 1 }; /* .pmem: version 1 and 2 are read */
 
 /* A label: a name for a code address (pc == n_insns is allowed: the end). */
 typedef struct mp2_label {
@@ -85,7 +85,9 @@ typedef struct mp2_pmem_image {
     uint32_t *acu_regs;    /* optional: the 64 ACU registers (dump files), or NULL */
 } mp2_pmem_image;
 
-/* .pmem file layout (little-endian):
+/* .pmem file layout (little-endian).  Two forms share the magic and the version field.
+ *
+ * Version 1, one stream (still read; written only with MP2_PMEM_SINGLE):
  *   0  char[8]  magic "MP2PMEM\0"
  *   8  u32      version (1)
  *  12  u32      PE count
@@ -96,10 +98,37 @@ typedef struct mp2_pmem_image {
  *  32  u32      CRC-32 of the uncompressed payload
  *  36  u32      CRC-32 of bytes 0..35 (header check)
  *  40  payload: PE-major memory, pes * bytes; then, with bit 1, 64 u32 registers per PE
- *      PE-major and 64 u32 ACU registers. */
+ *      PE-major and 64 u32 ACU registers.
+ *
+ * Version 2, chunked (what every writer writes): the PEs are cut into chunks of C PEs (the
+ * last may be shorter), each compressed on its own, so a reader of a PE range decodes only
+ * the chunks that cover it.
+ *   0  char[8]  magic "MP2PMEM\0"
+ *   8  u32      version (2)
+ *  12  u32      PE count
+ *  16  u32      bytes per PE
+ *  20  u32      flags, as version 1 (bit 0 zlib, bit 1 registers, bit 2 zstd; per chunk)
+ *  24  u32      C, PEs per chunk (>= 1)
+ *  28  u32      chunk count, ceil(PE count / C)
+ *  32  u32      CRC-32 of the whole memory, PE-major (the .pmem directive's crc32)
+ *  36  u32      0 (reserved)
+ *  40  u64      offset of the index
+ *  48  u32      0 (reserved)
+ *  52  u32      CRC-32 of bytes 0..51 (header check)
+ *  56  the chunks, back to back in PE order; chunk k holds PEs [k C, min((k+1) C, PE count)):
+ *      their memory PE-major, then with bit 1 their 64 u32 registers each, PE-major;
+ *      one zlib stream, one zstd frame, or stored as is
+ *  index: per chunk 24 bytes: u64 offset, u64 stored size, u32 CRC-32 of the chunk's
+ *      uncompressed bytes, u32 0; then with bit 1 the 64 u32 ACU registers; then u32 CRC-32
+ *      of the index bytes before it.  The file ends there.
+ * The header's CRC identifies the whole image (a whole read checks it); each chunk's CRC lets
+ * a range reader check what it reads without reading the rest. */
 enum { MP2_PMEM_HEADER = 40, MP2_PMEM_F_ZLIB = 1, MP2_PMEM_F_REGS = 2, MP2_PMEM_F_ZSTD = 4 };
+enum { MP2_PMEM_VERSION_CHUNKED = 2, MP2_PMEM2_HEADER = 56, MP2_PMEM2_ENTRY = 24 };
 /* pmem_write's compress argument. */
 enum { MP2_PMEM_RAW = 0, MP2_PMEM_ZLIB = 1, MP2_PMEM_ZSTD = 2 };
+/* OR'ed into compress: write the version 1 single-stream form instead (old readers). */
+enum { MP2_PMEM_SINGLE = 16 };
 /* Write an image whose PE p's memory is at base + p * stride (bytes of it), registers reg[r *
  * pes + p] (NULL: none) and ACU registers acu (with reg), straight from there: no copy of the
  * whole image is made.  resident (NULL: all) has one byte per 4 KiB page from base, bit 0
@@ -108,6 +137,32 @@ enum { MP2_PMEM_RAW = 0, MP2_PMEM_ZLIB = 1, MP2_PMEM_ZSTD = 2 };
 int pmem_write_from(const char *path, uint32_t pes, uint32_t bytes, const uint8_t *base,
                     size_t stride, const uint8_t *resident, const uint32_t *reg,
                     const uint32_t *acu, int compress);
+
+/* ---- writing a chunked image one PE range at a time ----
+ * pmem_writer_open starts path (written to a temporary file, renamed into place by close);
+ * regs says whether registers follow each chunk's memory; compress as pmem_write (without
+ * MP2_PMEM_SINGLE); chunk_pes the PEs per chunk (0: a default, a power of two of about 4 MiB
+ * of memory).  NULL (message printed) on error. */
+typedef struct pmem_writer pmem_writer;
+pmem_writer *pmem_writer_open(const char *path, uint32_t pes, uint32_t bytes, int regs,
+                              int compress, uint32_t chunk_pes);
+uint32_t pmem_writer_chunk_pes(const pmem_writer *w);
+/* The next PEs [pe_lo, pe_hi) (pe_lo must be where the previous put ended; any length, a
+ * range need not match chunks): PE pe_lo + i's memory at base + i * stride, bytes of it.
+ * resident (NULL: all) has one byte per 4 KiB page from the page holding base, bit 0 clear
+ * where the page was never backed (written as zeros, not read).  With registers, register r
+ * of PE pe_lo + i is reg[i * rp + r * rr] (reg NULL: zeros).  0 or -1 (message printed; the
+ * writer is then only good for pmem_writer_abort). */
+int pmem_writer_put(pmem_writer *w, uint32_t pe_lo, uint32_t pe_hi, const uint8_t *base,
+                    size_t stride, const uint8_t *resident, const uint32_t *reg, size_t rp,
+                    size_t rr);
+/* CRC-32 of the memory put so far (after the last put: what the .pmem directive records). */
+uint32_t pmem_writer_crc(const pmem_writer *w);
+/* Finish: every PE must have been put.  acu: the 64 ACU registers (NULL: zeros; used with
+ * registers only).  Writes the index and header and renames the file into place; frees w.
+ * 0 or -1 (message printed, no file left). */
+int pmem_writer_close(pmem_writer *w, const uint32_t *acu);
+void pmem_writer_abort(pmem_writer *w); /* remove the temporary file, free w */
 
 /* ---- building a program in memory (the assembler, the renderer's emitter) ---- */
 void trace_init(mp2_program *p, const char *path);
@@ -152,9 +207,17 @@ int trace_stream_pmem(const mp2_program *p, pmem_sink sink, void *ctx);
  * (or copied) straight there.  0 or -1. */
 typedef uint8_t *(*pmem_place)(void *ctx, size_t offset, size_t *room);
 int trace_place_pmem(const mp2_program *p, pmem_place place, void *ctx);
+/* trace_place_pmem for PEs [pe_lo, pe_hi) only: place gets offsets relative to PE pe_lo's
+ * first byte, (pe - pe_lo) * bytes + a.  A chunked image is read only where its chunks cover
+ * the range (each checked against its CRC; the header's PE count, size and whole-image CRC
+ * against the directive); a single-stream image is decoded whole (and checked whole) and the
+ * rest skipped.  0 <= pe_lo < pe_hi <= the directive's PE count.  0 or -1. */
+int trace_place_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
+                           pmem_place place, void *ctx);
 /* Parse an image held in memory (path is used in messages only). */
 int pmem_parse(const uint8_t *file, size_t n, const char *path, mp2_pmem_image *img);
-/* Write an image atomically; compress selects zlib.  Registers are written if img->regs. */
+/* Write an image atomically, chunked (MP2_PMEM_RAW, _ZLIB or _ZSTD; | MP2_PMEM_SINGLE for
+ * the version 1 form).  Registers are written if img->regs. */
 int pmem_write(const char *path, const mp2_pmem_image *img, int compress);
 void pmem_free(mp2_pmem_image *img);
 /* CRC-32 of an image's memory (what the .pmem directive records). */

@@ -387,6 +387,17 @@ static void put32(uint8_t *m, uint32_t a, uint32_t v)
         m[a + (uint32_t)i] = (uint8_t)(v >> (8 * i));
 }
 
+/* gen_save's fill: a PE's node count and node records. */
+static void balance_fill(const void *ctx, uint32_t pe, uint8_t *m)
+{
+    const bal_gen *b = ctx;
+    const gen_ctx *g = b->g;
+    uint32_t n = oct_count(&g->os, pe);
+    put32(m, b->a_cnt, n);
+    for (uint32_t k = 0; k < n; k++)
+        gen_put_record(m + b->a_nodes + k * NR_BYTES, &g->os.node[g->os.first[pe] + k]);
+}
+
 int gen_balance(gen_ctx *g, const char *prefix, gen_report *rep)
 {
     const lay_t *l = g->l;
@@ -422,15 +433,6 @@ int gen_balance(gen_ctx *g, const char *prefix, gen_report *rep)
         emit_finish(&e);
     }
     if (rc == 0) {
-        mp2_pmem_image img = {l->pes, e.pmem_top, NULL, NULL, NULL};
-        img.data = mp2_calloc((size_t)l->pes * e.pmem_top, 1);
-        for (uint32_t pe = 0; pe < l->pes; pe++) {
-            uint8_t *m = img.data + (size_t)pe * e.pmem_top;
-            uint32_t n = oct_count(&g->os, pe);
-            put32(m, b.a_cnt, n);
-            for (uint32_t k = 0; k < n; k++)
-                gen_put_record(m + b.a_nodes + k * NR_BYTES, &g->os.node[g->os.first[pe] + k]);
-        }
         trace_add_meta(&p, "volume", g->vol->spec);
         gen_meta_num(&p, "size", l->n);
         trace_add_meta(&p, "alg", warp_alg_name(g->o->alg));
@@ -442,7 +444,7 @@ int gen_balance(gen_ctx *g, const char *prefix, gen_report *rep)
         gen_meta_num(&p, "nodes_addr", b.a_nodes);
         gen_meta_num(&p, "host_iterations", g->plan.iterations);
         p.output = (mp2_output){1, l->gx, l->gy, b.a_img, PIX_U8, 1, 1, 0, 1, 1};
-        rc = gen_save(&p, &img, tpath, ppath);
+        rc = gen_save(&p, l->pes, e.pmem_top, balance_fill, &b, tpath, ppath);
         if (rc == 0) {
             /* the host plan's load map, what the trace's .output must reproduce */
             uint8_t *map = mp2_malloc(l->pes);
@@ -452,7 +454,6 @@ int gen_balance(gen_ctx *g, const char *prefix, gen_report *rep)
             rc = mp2_png_write_gray8(ppath, map, l->gx, l->gy);
             free(map);
         }
-        pmem_free(&img);
         if (rep) {
             rep->balance_insns = p.n;
             rep->balance_pmem = e.pmem_top;

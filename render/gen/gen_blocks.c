@@ -418,21 +418,40 @@ void gen_meta_num(mp2_program *p, const char *key, long long v)
     trace_add_meta(p, key, buf);
 }
 
-int gen_save(mp2_program *p, const mp2_pmem_image *img, const char *tpath, const char *ppath)
+int gen_save(mp2_program *p, uint32_t pes, uint32_t bytes, gen_fill_fn fill, const void *ctx,
+             const char *tpath, const char *ppath)
 {
+    pmem_writer *w = pmem_writer_open(ppath, pes, bytes, 0, MP2_PMEM_ZSTD, 0);
+    if (!w)
+        return -1;
+    const uint32_t cp = pmem_writer_chunk_pes(w);
+    uint8_t *buf = mp2_malloc((size_t)cp * bytes);
+    int rc = 0;
+    for (uint32_t lo = 0; rc == 0 && lo < pes; lo += cp) {
+        const uint32_t hi = pes - lo < cp ? pes : lo + cp;
+        memset(buf, 0, (size_t)(hi - lo) * bytes);
+        for (uint32_t pe = lo; pe < hi; pe++)
+            fill(ctx, pe, buf + (size_t)(pe - lo) * bytes);
+        rc = pmem_writer_put(w, lo, hi, buf, bytes, NULL, NULL, 0, 0);
+    }
+    free(buf);
+    const uint32_t crc = pmem_writer_crc(w);
+    if (rc != 0) {
+        pmem_writer_abort(w);
+        return -1;
+    }
+    if (pmem_writer_close(w, NULL) != 0)
+        return -1;
     const char *base = strrchr(ppath, '/');
-    p->machine_pes = img->pes;
-    p->machine_pmem = img->bytes;
+    p->machine_pes = pes;
+    p->machine_pmem = bytes;
     p->machine_line = 1;
     p->pmem.present = 1;
     p->pmem.file = mp2_strdup(base ? base + 1 : ppath);
-    p->pmem.pes = img->pes;
-    p->pmem.bytes = img->bytes;
-    p->pmem.crc32 = pmem_crc(img);
-    int rc = pmem_write(ppath, img, MP2_PMEM_ZSTD);
-    if (rc == 0)
-        rc = trace_save(p, tpath);
-    return rc;
+    p->pmem.pes = pes;
+    p->pmem.bytes = bytes;
+    p->pmem.crc32 = crc;
+    return trace_save(p, tpath);
 }
 
 /* ---- octree node records (gen_octree.c, gen_balance.c) ---- */

@@ -323,6 +323,15 @@ static void fill_pe(const gen_ctx *g, uint32_t pe, uint8_t *m)
                   (uint32_t)g->mq[g->mfirst[pe] + k][a]);
 }
 
+/* gen_save's fill: a PE's initial memory. */
+static void frame_fill(const void *ctx, uint32_t pe, uint8_t *m)
+{
+    const gen_ctx *g = ctx;
+    fill_pe(g, pe, m);
+    if (g->oct)
+        gen_oct_fill(g, pe, m);
+}
+
 static void free_ctx(gen_ctx *g)
 {
     gen_oct_free(g);
@@ -383,13 +392,6 @@ int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t 
         rc = emit_finish(&e);
     }
     if (rc == 0) {
-        mp2_pmem_image img = {l->pes, e.pmem_top, NULL, NULL, NULL};
-        img.data = mp2_calloc((size_t)l->pes * e.pmem_top, 1);
-        for (uint32_t pe = 0; pe < l->pes; pe++) {
-            fill_pe(&g, pe, img.data + (size_t)pe * e.pmem_top);
-            if (g.oct)
-                gen_oct_fill(&g, pe, img.data + (size_t)pe * e.pmem_top);
-        }
         p.output = (mp2_output){1, l->n, l->n, g.a_fb, PIX_U8, l->bs[0], l->bs[1], 0, l->zx,
                                 l->zy};
         char buf[64];
@@ -417,8 +419,7 @@ int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t 
             gen_meta_num(&p, "count_addr", g.a_ocon + OC_NN);
             gen_meta_num(&p, "nodes_addr", g.a_nodes);
         }
-        rc = gen_save(&p, &img, tpath, ppath);
-        pmem_free(&img);
+        rc = gen_save(&p, l->pes, e.pmem_top, frame_fill, &g, tpath, ppath);
         if (rc == 0 && g.oct && o->lb == 1)
             rc = gen_balance(&g, prefix, rep);
         if (rep) {

@@ -106,9 +106,13 @@ uint32_t gen_ilog2(uint32_t v);
 
 /* Add a numeric .meta key. */
 void gen_meta_num(mp2_program *p, const char *key, long long v);
-/* Name img in p's .machine and .pmem directives, then write PPATH (the image) and TPATH
- * (the trace), each atomically.  0 or -1. */
-int gen_save(mp2_program *p, const mp2_pmem_image *img, const char *tpath, const char *ppath);
+/* Write PPATH, the initial memory of pes PEs of bytes each, one chunk of PEs at a time (fill
+ * writes PE pe's memory into m, zeroed, bytes long; the whole image is never held), name it
+ * in p's .machine and .pmem directives, then write TPATH (the trace); each atomically.
+ * 0 or -1. */
+typedef void (*gen_fill_fn)(const void *ctx, uint32_t pe, uint8_t *m);
+int gen_save(mp2_program *p, uint32_t pes, uint32_t bytes, gen_fill_fn fill, const void *ctx,
+             const char *tpath, const char *ppath);
 
 /* ACU loop: gen_loop_begin sets lp->s = 0 and places the top label; the body follows;
  * gen_loop_end increments and branches back while lp->s < n.  The two s registers are

@@ -1,7 +1,9 @@
-/* fuzz_pmem.c — libFuzzer target for the .pmem image reader, both ways it is used: the
- * in-memory parser and the streaming reader mp2sim uses for a trace's .pmem directive (the
- * directive's PE count, size and CRC come from the image's own header when it has one, so
- * the payload checks are reached). */
+/* fuzz_pmem.c — libFuzzer target for the .pmem image reader (both forms: version 1 single
+ * stream, version 2 chunked), every way it is used: the in-memory parser, the streaming
+ * reader mp2sim uses for a trace's .pmem directive, and the PE-range reader (the directive's
+ * PE count, size and CRC come from the image's own header when it has one, so the payload
+ * checks are reached). */
+#include <stdlib.h>
 #include <string.h>
 
 #include "fuzz_file.h"
@@ -13,6 +15,21 @@ static void sink_none(void *ctx, size_t offset, const uint8_t *d, size_t n)
     (void)offset;
     (void)d;
     (void)n;
+}
+
+/* A place for a range read: a buffer of the range's bytes. */
+typedef struct fuzz_range {
+    uint8_t *buf;
+    size_t size;
+} fuzz_range;
+
+static uint8_t *place_range(void *ctx, size_t off, size_t *room)
+{
+    fuzz_range *r = ctx;
+    if (off >= r->size)
+        return NULL;
+    *room = r->size - off;
+    return r->buf + off;
 }
 
 static uint32_t le32(const uint8_t *p)
@@ -38,6 +55,16 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         p.pmem.crc32 = le32(data + 32);
     }
     trace_stream_pmem(&p, sink_none, NULL);
+    /* the middle third of the PEs, when the image is small enough to hold */
+    if (p.pmem.pes >= 3 && p.pmem.bytes && (uint64_t)p.pmem.pes * p.pmem.bytes <= (1u << 24)) {
+        const uint32_t lo = p.pmem.pes / 3, hi = 2 * (p.pmem.pes / 3);
+        fuzz_range r = {NULL, (size_t)(hi - lo) * p.pmem.bytes};
+        r.buf = malloc(r.size ? r.size : 1);
+        if (r.buf) {
+            trace_place_pmem_range(&p, lo, hi, place_range, &r);
+            free(r.buf);
+        }
+    }
     unlink(path);
     return 0;
 }
