@@ -33,9 +33,20 @@ enum { CHUNK = 64 };
  * here).  The stride is not a power of two (a power-of-two stride puts the same word of
  * every PE in one cache set).  No transparent huge pages: with them, one store per PE would
  * commit every PE's whole memory. */
+size_t pe_stride_for(uint32_t cap)
+{
+    return ((size_t)cap + 63) / 64 * 64 + 64;
+}
+
+uint32_t pe_cap_for(const mp2_machine *m, uint32_t cap)
+{
+    cap = (cap + 255) / 256 * 256;
+    return cap < 256 ? 256 : cap > m->pmem_bytes ? m->pmem_bytes : cap;
+}
+
 static uint8_t *map_pmem(uint32_t pes, uint32_t cap, size_t *stride, size_t *alloc)
 {
-    *stride = ((size_t)cap + 63) / 64 * 64 + 64;
+    *stride = pe_stride_for(cap);
     *alloc = *stride * pes;
     void *mem = mmap(NULL, *alloc, PROT_READ | PROT_WRITE,
                      MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
@@ -57,8 +68,7 @@ void pe_init(mp2_pe *pe, const mp2_machine *m, uint32_t cap)
     pe->ny = m->nyproc;
     pe->pmem_bytes = m->pmem_bytes;
     pe->reg = mp2_calloc((size_t)MP2_NREGS * m->pes, sizeof *pe->reg);
-    cap = (cap + 255) / 256 * 256;
-    pe->cap = cap < 256 ? 256 : cap > m->pmem_bytes ? m->pmem_bytes : cap;
+    pe->cap = pe_cap_for(m, cap);
     pe->pmem = map_pmem(m->pes, pe->cap, &pe->stride, &pe->pmem_alloc);
     pe->active = mp2_malloc(m->pes);
     pe->mask = mp2_malloc((size_t)m->pes * sizeof *pe->mask);

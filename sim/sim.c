@@ -117,24 +117,27 @@ int sim_init(mp2_sim *s, const mp2_machine *m, const mp2_program *p, const mp2_p
             return mp2_error("%s: PE memory image has %u bytes per PE; machine %s has %u",
                              p->path ? p->path : "trace", img->bytes, m->name, m->pmem_bytes);
     }
-    /* the whole PE memory and the registers must fit in the host's memory */
-    long pages = sysconf(_SC_PHYS_PAGES), psize = sysconf(_SC_PAGESIZE);
-    uint64_t need = (uint64_t)m->pes * ((uint64_t)m->pmem_bytes + 4ull * MP2_NREGS * 2 + 16);
-    if (pages > 0 && psize > 0 && need > (uint64_t)pages * (uint64_t)psize)
-        return mp2_error("machine %s: %u PEs x %u bytes of PMEM need %.1f GiB; this host has "
-                         "%.1f GiB of memory", m->name, m->pes, m->pmem_bytes,
-                         (double)need / (1u << 30),
-                         (double)pages * (double)psize / (1u << 30));
-    s->m = m;
-    s->prog = p;
-    ev_init(&s->evq);
-    /* Lay out host memory for what the trace declares it needs; it grows if the program
-     * goes further. */
+    /* Lay out host memory for what the trace declares it needs (.machine pmem=, the image);
+     * it grows if the program goes further.  That, the registers and the per-PE state must
+     * fit in the host's memory (the mapping is lazy: what is never touched is never
+     * backed, so the machine's whole pmem_bytes is not what it costs). */
     uint32_t cap = p->machine_pmem;
     if (img && img->bytes > cap)
         cap = img->bytes;
     if (!img && p->pmem.present && p->pmem.bytes > cap)
         cap = p->pmem.bytes; /* streamed in by sim_stream_image */
+    const uint32_t laid_cap = pe_cap_for(m, cap);
+    const uint64_t laid = pe_stride_for(laid_cap);
+    long pages = sysconf(_SC_PHYS_PAGES), psize = sysconf(_SC_PAGESIZE);
+    uint64_t need = (uint64_t)m->pes * (laid + 4ull * MP2_NREGS * 2 + 16);
+    if (pages > 0 && psize > 0 && need > (uint64_t)pages * (uint64_t)psize)
+        return mp2_error("machine %s: %u PEs x %u bytes of PMEM need %.1f GiB; this host has "
+                         "%.1f GiB of memory", m->name, m->pes, laid_cap,
+                         (double)need / (1u << 30),
+                         (double)pages * (double)psize / (1u << 30));
+    s->m = m;
+    s->prog = p;
+    ev_init(&s->evq);
     pe_init(&s->pe, m, cap);
     if (img) {
         pe_load_image(&s->pe, img->data, img->pes, img->bytes);

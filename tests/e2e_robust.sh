@@ -156,7 +156,11 @@ check ".machine pes=2048 grid" grep -q "mp2-2k (2048 PEs, 64x32" "$tmp/out"
 # ---- a machine larger than the host's memory: one line, exit 2, before any allocation ----
 sed -e 's/^name = test-64k/name = huge/' -e 's/^pes = 65536 .*/pes = 1048576/' \
     -e 's/^grid = 256x256/grid = 1024x1024/' tests/data/mp2-64k.cfg >"$tmp/huge.cfg"
-printf '.mp2trace 1\n.machine pes=1048576\n    halt\n' >"$tmp/huge.trace"
+printf '.mp2trace 1\n.machine pes=1048576 pmem=65536\n    halt\n' >"$tmp/huge.trace"
+# the check counts what the trace declares it needs, not the machine's whole PMEM: a trace
+# that declares nothing runs on the same machine
+printf '.mp2trace 1\n.machine pes=1048576\n    halt\n' >"$tmp/small1m.trace"
+status 0 "1M PEs, a trace that needs little PMEM" "$SIM" --quiet --machine sim/configs/mp2-1m.cfg "$tmp/small1m.trace"
 host_kib=$(awk '/^MemTotal:/ {print $2}' /proc/meminfo 2>/dev/null)
 if [ -n "$host_kib" ] && [ "$host_kib" -lt $((64 * 1024 * 1024)) ]; then
     status 2 "1M PEs x 64 KiB on a smaller host" "$SIM" --machine "$tmp/huge.cfg" "$tmp/huge.trace"

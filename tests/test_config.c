@@ -38,6 +38,47 @@ static void test_spec_files_match_builtin(void **state)
     assert_int_equal(machine_spec(&d, 3000), -1);
 }
 
+/* The machines beyond the MP-2: they load, hold their grids, keep the MP-2's per-PE figures
+ * (the -cal ones with the calibrated two), and pass the 64 GiB limit of pes * pmem_bytes. */
+static void test_larger_machines(void **state)
+{
+    (void)state;
+    static const struct { const char *path; uint32_t pes, nx, issue, setup; } files[] = {
+        {"sim/configs/mp2-64k.cfg", 65536, 256, 1, 8},
+        {"sim/configs/mp2-64k-cal.cfg", 65536, 256, 109, 22},
+        {"sim/configs/mp2-1m.cfg", 1048576, 1024, 1, 8},
+        {"sim/configs/mp2-1m-cal.cfg", 1048576, 1024, 109, 22},
+    };
+    mp2_machine s16, c16;
+    assert_int_equal(machine_load(&s16, "sim/configs/mp2-16k.cfg"), 0);
+    assert_int_equal(machine_load(&c16, "sim/configs/mp2-16k-cal.cfg"), 0);
+    for (size_t i = 0; i < sizeof files / sizeof files[0]; i++) {
+        mp2_machine m;
+        assert_int_equal(machine_load(&m, files[i].path), 0);
+        assert_int_equal(m.pes, files[i].pes);
+        assert_int_equal(m.nxproc, files[i].nx);
+        assert_int_equal(m.nyproc, files[i].nx);
+        assert_int_equal(m.acu_issue, files[i].issue);
+        assert_int_equal(m.router_setup, files[i].setup);
+        const mp2_machine *ref = files[i].issue == 1 ? &s16 : &c16;
+        assert_memory_equal(m.cost, ref->cost, sizeof m.cost);
+        assert_true(m.clock_mhz == ref->clock_mhz);
+        assert_int_equal(m.pmem_bytes, ref->pmem_bytes);
+        assert_int_equal(m.xnet_setup, ref->xnet_setup);
+        assert_int_equal(m.router_bits_per_clock, ref->router_bits_per_clock);
+    }
+    /* the current-technology machine: a thousand times the MP-2's clock (nearly 100x),
+     * word-wide networks, one-clock ALU */
+    mp2_machine t;
+    assert_int_equal(machine_load(&t, "sim/configs/tech-1m.cfg"), 0);
+    assert_int_equal(t.pes, 1048576);
+    assert_true(t.clock_mhz == 1100.0);
+    assert_int_equal(t.xnet_bits_per_clock, 32);
+    assert_int_equal(t.router_bits_per_clock, 32);
+    assert_int_equal(t.cost[CLASS_IALU], 1);
+    assert_int_equal(t.acu_issue, 1);
+}
+
 static void test_mp1(void **state)
 {
     (void)state;
@@ -113,6 +154,8 @@ static void test_errors(void **state)
         {8, "clock_mhz = fast", ".cfg:8: bad value 'fast' for clock_mhz"},
         {9, "regs = 65", ".cfg: regs must be 1..64"},
         {12, "bcast_queue = 0", ".cfg: bcast_queue must be at least 1"},
+        {10, "pmem_bytes = 134217728", ".cfg: pes * pmem_bytes exceeds 64 GiB"},
+        {10, "pmem_bytes = 0", ".cfg: pmem_bytes must be 1..1073741824"},
         {14, "cost.salu = -1", ".cfg:14: bad value '-1' for cost.salu"},
         {14, NULL, ".cfg: missing key 'cost.salu'"},
         {14, "cost.salu 1", ".cfg:14: expected 'key = value'"},
@@ -155,6 +198,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_spec_files_match_builtin),
+        cmocka_unit_test(test_larger_machines),
         cmocka_unit_test(test_mp1),
         cmocka_unit_test(test_core_cfg),
         cmocka_unit_test(test_errors),

@@ -133,7 +133,11 @@ write_cal sim/configs/mp2-4k.cfg sim/configs/mp2-4k-cal.cfg mp2-4k-cal
 # round cost carries over; the ACU issue interval is carried over as an assumption (its ACU
 # differs) that the MP-1 figures in make paper then test.
 write_cal sim/configs/mp1-16k.cfg sim/configs/mp1-16k-cal.cfg mp1-16k-cal
-echo "wrote sim/configs/mp2-16k-cal.cfg, mp2-4k-cal.cfg, mp1-16k-cal.cfg"
+# The machines larger than the MP-2 at its speeds (tools/whatif.sh): the same two parameters
+# (per instruction and per router round, neither depends on the PE count).
+write_cal sim/configs/mp2-64k.cfg sim/configs/mp2-64k-cal.cfg mp2-64k-cal
+write_cal sim/configs/mp2-1m.cfg sim/configs/mp2-1m-cal.cfg mp2-1m-cal
+echo "wrote sim/configs/mp2-16k-cal.cfg, mp2-4k-cal.cfg, mp1-16k-cal.cfg, mp2-64k-cal.cfg, mp2-1m-cal.cfg"
 
 echo "check (the six frames simulated on mp2-16k-cal.cfg):"
 for r in "${rows[@]}"; do

@@ -65,6 +65,10 @@ int pe_is_enable(mp2_opcode op);
 
 /* Allocate for machine m; every PE active, registers and memory zero. */
 void pe_init(mp2_pe *pe, const mp2_machine *m, uint32_t cap);
+/* The bytes per PE pe_init lays out for a declared need of cap, and the host bytes per PE
+ * of PE memory that takes (its stride). */
+uint32_t pe_cap_for(const mp2_machine *m, uint32_t cap);
+size_t pe_stride_for(uint32_t cap);
 /* Make bytes [0, end) of every PE's memory addressable on the host (end <= pmem_bytes). */
 void pe_ensure(mp2_pe *pe, uint64_t end);
 void pe_free(mp2_pe *pe);
