@@ -39,7 +39,7 @@ PROGS    := $(BIN)/mp2sim $(BIN)/pwarp $(BIN)/tinspect
 TEST_SRC := $(wildcard tests/test_*.c)
 TESTS    := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 
-.PHONY: all test asan clean run traces bench paper data fuzz fuzz-build isadoc
+.PHONY: all test asan clean run traces bench whatif paper data fuzz fuzz-build isadoc
 all: $(PROGS)
 
 $(BUILD)/%.o: %.c
@@ -109,6 +109,12 @@ traces: all
 # Simulator speed on the committed benchmark traces (public tools only: bash, date).
 bench: all
 	@BIN=$(BIN) bash tools/bench.sh
+
+# The README's what-if table: frames/s of the MR brain at 256³ and 512³ on the MP-2, 64K and
+# 1M PEs at its speeds, and a current-technology machine (needs `make data`; long, and large
+# runs need up to ~12 GiB of host memory: see tools/whatif.sh).
+whatif: all
+	@BIN=$(BIN) bash tools/whatif.sh
 
 # The paper's tables next to the simulated ones (needs `make data`; long: every frame of
 # Tables 1-7; SIZES="64 128" runs a subset).

@@ -82,7 +82,7 @@ static void finish(oct_set *o, bal_plan *p, lists *ls)
         p->after[pe] = ls->len[pe];
         for (uint32_t i = 0; i < ls->len[pe]; i++) {
             p->list[k++] = ls->idx[pe][i];
-            o->node[ls->idx[pe][i]].owner = (uint16_t)pe;
+            o->node[ls->idx[pe][i]].owner = pe;
         }
         p->first[pe + 1] = k;
         free(ls->idx[pe]);
@@ -295,7 +295,7 @@ void bal_dynamic(const uint32_t *load, const lay_t *l, uint32_t take, bal_dyn *d
                 cap = cap ? 2 * cap : 1024;
                 d->xfer = mp2_realloc(d->xfer, cap * sizeof *d->xfer);
             }
-            d->xfer[d->nxfer++] = (bal_xfer){ d->rounds, (uint16_t)bq, (uint16_t)pe, t };
+            d->xfer[d->nxfer++] = (bal_xfer){ d->rounds, bq, pe, t };
             rem[bq] -= t;
             rem[pe] += t;
             d->moved += t;

@@ -14,8 +14,10 @@ static uint32_t log2u(uint32_t v)
 int lay_init(lay_t *l, uint32_t n, uint32_t pes)
 {
     memset(l, 0, sizeof *l);
-    if (pes != 1024 && pes != 4096 && pes != 16384)
-        return mp2_error("--pes %u: must be 1024, 4096 or 16384", pes);
+    /* a square grid of PEs, 32x32 to 1024x1024: an even power of two */
+    if (pes < LAY_MIN_PES || pes > LAY_MAX_PES || (pes & (pes - 1)) || log2u(pes) % 2)
+        return mp2_error("--pes %u: must be 1024, 4096, 16384, 65536, 262144 or 1048576 (a "
+                         "square grid of 32x32 to 1024x1024 PEs)", pes);
     uint32_t p = log2u(pes), pz = p / 3;
     l->n = n;
     l->pes = pes;

@@ -36,7 +36,9 @@ static const char usage[] =
     "  --lb L            none|static|dynamic load balancing of octree nodes (default none)\n"
     "  --take N          dynamic balancing: nodes an idle PE takes (default 4)\n"
     "  --precomposite    composite each source PE's run of a ray segment before sending\n"
-    "  --pes P           1024, 4096 or 16384 (default 16384)\n"
+    "  --pes P           1024, 4096, 16384, 65536, 262144 or 1048576: a square grid of\n"
+    "                    PEs, 32x32 to 1024x1024 (default 16384; above 16K, machines larger\n"
+    "                    than any MP-2: sim/configs/mp2-64k.cfg, mp2-1m.cfg, tech-1m.cfg)\n"
     "  --view rx,ry,rz   degrees, R = Rz*Ry*Rx (default 0,0,0)\n"
     "  --tf t0,t1,amax   transfer function (default 20,100,0.3)\n"
     "  --shade           diffuse shading in the preprocessing stage (default off)\n"
@@ -439,7 +441,7 @@ int main(int argc, char **argv)
         if (mp2_png_write_gray8(png, r.img, r.vol.n, r.vol.n) != 0 || write_json(&o, &r, png))
             rc = MP2_EXIT_INTERNAL;
         if (rc == 0 && warp_octree(o.alg) && o.lb == LB_STATIC) {
-            uint32_t scale = 512 / r.lay.gx;
+            uint32_t scale = r.lay.gx >= 512 ? 1 : 512 / r.lay.gx;
             snprintf(png, sizeof png, "%s.lb_before.png", o.prefix);
             if (bal_heatmap_png(png, r.plan.before, &r.lay, r.plan.sb.max, scale)) rc = 1;
             snprintf(png, sizeof png, "%s.lb_after.png", o.prefix);

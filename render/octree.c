@@ -49,7 +49,7 @@ typedef struct build {
     const vol_t *vol;
     int threshold;
     uint32_t ox, oy, oz;     /* block origin */
-    uint16_t pe;
+    uint32_t pe;
     oct_node *out;           /* growing node array */
     size_t n, cap;
 } build;
@@ -115,7 +115,7 @@ void oct_build(const vol_t *vol, const lay_t *l, int threshold, oct_set *o)
         b.ox = blk[0] * l->bs[0];
         b.oy = blk[1] * l->bs[1];
         b.oz = blk[2] * l->bs[2];
-        b.pe = (uint16_t)pe;
+        b.pe = pe;
         size_t start = b.n;
         for (uint32_t z = 0; z < l->bs[2]; z += s)
             for (uint32_t y = 0; y < l->bs[1]; y += s)

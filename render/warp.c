@@ -85,7 +85,7 @@ static void screen_alloc(warp_screen *s, uint32_t n, uint32_t pes)
     s->n = n;
     s->alpha = mp2_calloc(count, sizeof(float));
     s->color = mp2_calloc(count, sizeof(float));
-    s->src = mp2_malloc(count * sizeof(uint16_t));
+    s->src = mp2_malloc(count * sizeof(uint32_t));
     for (size_t i = 0; i < count; i++) s->src[i] = WARP_NO_SRC;
     s->sent = mp2_calloc(pes, sizeof(uint32_t));
 }
@@ -96,7 +96,7 @@ static void put(warp_screen *s, const int32_t q[3], float a, float c, uint32_t p
     MP2_ASSERT(s->src[i] == WARP_NO_SRC); /* M is one-to-one: each screen voxel once */
     s->alpha[i] = a;
     s->color[i] = c;
-    s->src[i] = (uint16_t)pe;
+    s->src[i] = pe;
     s->sent[pe]++;
     s->delivered++;
 }
@@ -207,15 +207,15 @@ static inline void add_sample(seg *g, double a, double c)
  * (segments of l->bs[2] samples, optionally precompositing runs from one source PE), then the
  * segments combined by the binary tree.  A sample of opacity 0 adds exactly nothing
  * (C += (1−A)·0·c, A += (1−A)·0), so it is skipped; only its message is counted. */
-static uint8_t composite_ray(const lay_t *l, const uint16_t *src, const float *a, const float *c,
+static uint8_t composite_ray(const lay_t *l, const uint32_t *src, const float *a, const float *c,
                              int precomposite, seg *sg, warp_comp *f)
 {
     uint32_t bz = l->bn[2], len = l->bs[2];
     for (uint32_t k = 0; k < bz; k++) {
         seg g = { 0, 0 }, run = { 0, 0 };
-        uint16_t run_src = WARP_NO_SRC;
+        uint32_t run_src = WARP_NO_SRC;
         for (uint32_t z = k * len; z < (k + 1) * len; z++) {
-            uint16_t sz = src[z];
+            uint32_t sz = src[z];
             if (!precomposite) {
                 if (sz != WARP_NO_SRC) f->messages++;
                 if (a[z] != 0) add_sample(&g, a[z], c[z]);
@@ -246,7 +246,7 @@ void warp_composite(const lay_t *l, const warp_screen *s, int precomposite, uint
 {
     uint32_t n = s->n;
     seg *sg = mp2_malloc(l->bn[2] * sizeof *sg);
-    uint16_t *src = mp2_malloc(n * sizeof *src);
+    uint32_t *src = mp2_malloc(n * sizeof *src);
     float *a = mp2_malloc(n * sizeof *a), *c = mp2_malloc(n * sizeof *c);
     memset(f, 0, sizeof *f);
     f->tree_levels = l->tree_levels;
@@ -606,7 +606,7 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
     smp_view sv;
     smp_view_init(&sv, vw->r, vw->c);
     int32_t *buf = mp2_malloc(3 * (size_t)n * sizeof *buf);
-    uint16_t *src = mp2_malloc(n * sizeof *src);
+    uint32_t *src = mp2_malloc(n * sizeof *src);
     float *ra = mp2_malloc(n * sizeof *ra), *rc = mp2_malloc(n * sizeof *rc);
     seg *sg = mp2_malloc(l->bn[2] * sizeof *sg);
     /* the depth terms every ray shares: R's third row times (z − c) in double (view_tinv),
@@ -670,7 +670,7 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
                 } else {
                     inside_n++;
                 }
-                uint16_t pe;
+                uint32_t pe;
                 if (inside && vnode) {
                     uint32_t id = vnode[vol_index(n, (uint32_t)q[0], (uint32_t)q[1],
                                                   (uint32_t)q[2])];
@@ -688,12 +688,12 @@ void warp_frame(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_alg al
                         ra[z] = na[id];
                         rc[z] = nc[id];
                     }
-                    pe = (uint16_t)o->node[id].owner;
+                    pe = o->node[id].owner;
                 } else {
                     /* a baseline processor, or a margin processor (octree variants: only where
                      * its sample reads a non-empty voxel): the PE of the nearest block, the
                      * contract's sample */
-                    pe = (uint16_t)rpe[z];
+                    pe = (uint32_t)rpe[z];
                     int32_t cell[3] = { cq[0][z], cq[1][z], cq[2][z] };
                     if (vnode && !oct_cell_nonempty(o, tri, cell)) {
                         /* octree variants: a margin sample over empty space (margin_pass) */

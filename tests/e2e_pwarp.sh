@@ -65,10 +65,30 @@ expect_err "h.nii: truncated NIfTI header" --native --volume "nifti:$tmp/h.nii"
 expect_err "--alg" --native --alg wq
 expect_err "--pes" --native --pes 2000
 expect_err "--size" --native --size 100
+# machines beyond the MP-2: square grids of 32x32 to 1024x1024 PEs, one clear line beyond
+expect_err "--pes 2048: must be 1024, 4096, 16384, 65536, 262144 or 1048576 (a square grid" \
+    --native --pes 2048
+expect_err "--pes 2097152: expected an integer 1..1048576" --native --pes 2097152
+expect_err "a 64³ cube is too small for 1048576 PEs (128 blocks along x)" --native --size 64 \
+    --pes 1048576
+expect_err "--size 1024: expected an integer 16..512" --native --size 1024
 expect_err "--view" --native --view 1,2
 expect_err "--tf" --native --tf 5,1,0.3
 expect_err "trace generation needs -o PREFIX" --volume phantom:head
 "$PWARP" --help | grep -q -- "--volume" && ok "--help" || bad "--help"
+
+# 256K PEs (512x512): an octree frame whose node records carry home PEs above 65535 (bits
+# 16..19 in the level byte), simulated on a 512x512 machine at MP-2 speeds, is the native image
+SIM="${BIN:-bin}/mp2sim"
+sed -e 's/^name = .*/name = mp2-256k/' -e 's/^pes = .*/pes = 262144/' \
+    -e 's/^grid = .*/grid = 512x512/' sim/configs/mp2-64k.cfg >"$tmp/m256k.cfg"
+if "$PWARP" --volume phantom:head --size 64 --pes 262144 --alg wto --threshold 10 --lb dynamic \
+        -o "$tmp/big" >/dev/null 2>"$tmp/big.err" &&
+   "$SIM" --machine "$tmp/m256k.cfg" "$tmp/big.trace" --quiet --image "$tmp/big.png" \
+        2>>"$tmp/big.err" &&
+   "${BIN:-bin}/tinspect" imgdiff "$tmp/big.png" "$tmp/big.native.png" --tol 0 >/dev/null; then
+    ok "256K PEs: wto dynamic simulated = native"
+else bad "256K PEs: wto dynamic simulated = native ($(cat "$tmp/big.err"))"; fi
 
 echo "e2e_pwarp: $fails failed"
 [ "$fails" -eq 0 ]

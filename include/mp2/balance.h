@@ -53,7 +53,7 @@ void bal_stats_of(const uint32_t *load, uint32_t pes, bal_stats *s);
 /* One run-time transfer of the dynamic scheme. */
 typedef struct bal_xfer {
     uint32_t round;          /* round in which it happens (before that round's processing) */
-    uint16_t from, to;       /* donor and taker PE (X-net neighbours) */
+    uint32_t from, to;       /* donor and taker PE (X-net neighbours) */
     uint32_t count;          /* nodes moved, taken from the end of the donor's remaining list */
 } bal_xfer;
 

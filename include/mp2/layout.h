@@ -20,7 +20,10 @@ typedef struct lay {
     uint32_t xnet_max;    /* largest X-net distance between two compositing-tree partners */
 } lay_t;
 
-/* Set up the layout; fails (one line) if P is not 1024/4096/16384 or the cube is too small. */
+/* PE counts the layout takes: the even powers of two from 32x32 to 1024x1024 PEs. */
+enum { LAY_MIN_PES = 1024, LAY_MAX_PES = 1 << 20 };
+/* Set up the layout; fails (one line) if P is not 1024, 4096, 16384, 65536, 262144 or
+ * 1048576, or the cube is too small. */
 int lay_init(lay_t *l, uint32_t n, uint32_t pes);
 
 /* PE holding block (bx, by, bz). */

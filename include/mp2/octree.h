@@ -20,8 +20,8 @@ typedef struct oct_node {
                       * is bit i of local x, 3i+1 of local y, 3i+2 of local z */
     uint8_t level;   /* edge 2^level voxels (0 = a single voxel) */
     uint8_t value;   /* the voxel value every voxel of the node holds */
-    uint16_t home;   /* PE whose block holds the node's voxels (and their original data) */
-    uint16_t owner;  /* PE that interpolates the node: home, or another after balancing */
+    uint32_t home;   /* PE whose block holds the node's voxels (and their original data) */
+    uint32_t owner;  /* PE that interpolates the node: home, or another after balancing */
 } oct_node;
 
 typedef struct oct_set {

@@ -28,12 +28,12 @@ static inline int warp_trilinear(warp_alg a) { return a == WARP_WT || a == WARP_
 static inline int warp_octree(warp_alg a) { return a == WARP_WZO || a == WARP_WTO; }
 
 /* The screen-space volume after the warp. */
-enum { WARP_NO_SRC = 0xffff };
+enum { WARP_NO_SRC = 0xffffffffu }; /* PE ids are 0..pes-1, pes <= 2^20 */
 typedef struct warp_screen {
     uint32_t n;        /* cube edge */
     float *alpha;      /* N³ resampled opacities, screen layout s[(z*N + y)*N + x], z = depth */
     float *color;      /* N³ resampled intensities */
-    uint16_t *src;     /* N³ PE that sent each screen voxel, WARP_NO_SRC if none sent one */
+    uint32_t *src;     /* N³ PE that sent each screen voxel, WARP_NO_SRC if none sent one */
     uint32_t *sent;    /* [pes] screen samples each object PE sent (margin processors included) */
     uint64_t samples;  /* interpolations performed (one per processor, one per octree node) */
     uint64_t delivered;/* screen voxels that received a value */

@@ -460,9 +460,12 @@ void gen_put_record(uint8_t *at, const oct_node *nd)
 {
     uint32_t x, y, z;
     oct_unmorton(nd->code, &x, &y, &z);
+    MP2_ASSERT(nd->level < 16 && nd->home < (1u << 20));
     at[NR_HOME] = (uint8_t)nd->home;
     at[NR_HOME + 1] = (uint8_t)(nd->home >> 8);
-    at[NR_LEVEL] = nd->level;
+    /* above 64K PEs the home PE's bits 16..19 ride in the level byte's high nibble (zero,
+     * and the records unchanged, at 64K PEs and fewer) */
+    at[NR_LEVEL] = (uint8_t)(nd->level | (nd->home >> 16) << 4);
     at[NR_X] = (uint8_t)x;
     at[NR_Y] = (uint8_t)y;
     at[NR_Z] = (uint8_t)z;

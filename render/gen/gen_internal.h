@@ -76,8 +76,8 @@ enum { OC_NN = 0, OCON_BYTES = 4 };
 /* A node record in PMEM: the paper's 11 bytes per node.  The 7 bytes of "code" are the
  * Morton code, the value and the home PE; the 4 bytes of "spatial location and level" are
  * the local corner (x, y, z) inside the home block and the level. */
-enum { NR_HOME = 0,   /* u16: PE whose stored block holds the node's voxels */
-       NR_LEVEL = 2,  /* u8: edge 2^level voxels */
+enum { NR_HOME = 0,   /* u16: PE whose stored block holds the node's voxels (bits 0..15) */
+       NR_LEVEL = 2,  /* u8: edge 2^level voxels (bits 0..3); home PE bits 16..19 (4..7) */
        NR_X = 3, NR_Y = 4, NR_Z = 5, /* u8: lowest corner, local to the home block */
        NR_VALUE = 6,  /* u8: the voxel value every voxel of the node holds */
        NR_CODE = 7,   /* u32: Morton code of the corner in the home block */

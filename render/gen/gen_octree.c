@@ -153,12 +153,29 @@ void gen_oct_fill(const gen_ctx *g, uint32_t pe, uint8_t *m)
     }
 }
 
+/* home = the home PE of the record at NODES + rec: 16 bits, above 64K PEs 4 more from the
+ * level byte's high nibble. */
+static void gen_load_home(gen_ctx *g, emit_t *e, int home, int rec)
+{
+    emit_rri(e, OP_ldx16, home, rec, (int32_t)(g->a_nodes + NR_HOME));
+    if (g->l->pes > 65536) {
+        int t = emit_reg(e);
+        emit_rri(e, OP_ldx8, t, rec, (int32_t)(g->a_nodes + NR_LEVEL));
+        emit_rri(e, OP_shri, t, t, 4);
+        emit_rri(e, OP_shli, t, t, 16);
+        emit_rrr(e, OP_or, home, home, t);
+        emit_free(e, t);
+    }
+}
+
 /* One node of the list: the record at NODES + rec (Fig. 6, the body of the while loop). */
 static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec, int idx)
 {
     emit_stage(e, "2.0 octree: read the node record (Fig. 6: currentNode)");
     int lvl = emit_reg(e), org[3], one = emit_reg(e), edge = emit_reg(e), h = emit_reg(e);
     emit_rri(e, OP_ldx8, lvl, rec, (int32_t)(g->a_nodes + NR_LEVEL));
+    if (g->l->pes > 65536) /* the high nibble holds home PE bits (gen_put_record) */
+        emit_rri(e, OP_andi, lvl, lvl, 15);
     for (int a = 0; a < 3; a++) {
         org[a] = emit_reg(e);
         emit_rri(e, OP_ldx8, org[a], rec, (int32_t)(g->a_nodes + NR_X) + a);
@@ -172,7 +189,7 @@ static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec, int idx)
         emit_stage(e, "2.0 octree: where the node's voxels are: stored block, or its brick");
         int home = emit_reg(e), mv = emit_reg(e), t = emit_reg(e), side = emit_reg(e);
         me = emit_reg(e);
-        emit_rri(e, OP_ldx16, home, rec, (int32_t)(g->a_nodes + NR_HOME));
+        gen_load_home(g, e, home, rec);
         emit_r(e, OP_iproc, me);
         emit_rrr(e, OP_ne, mv, home, me);
         emit_free(e, me);
@@ -210,7 +227,7 @@ static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec, int idx)
         g->rhome = emit_reg(e);
         g->rflag = emit_reg(e);
         me = emit_reg(e);
-        emit_rri(e, OP_ldx16, g->rhome, rec, (int32_t)(g->a_nodes + NR_HOME));
+        gen_load_home(g, e, g->rhome, rec);
         emit_r(e, OP_iproc, me);
         emit_rrr(e, OP_ne, g->rflag, g->rhome, me);
         emit_free(e, me);
