@@ -51,4 +51,16 @@ check "summary with another trace's profile exits 2" test $? -eq 2
 "$BIN/tinspect" summary --json traces/example.trace >"$tmp/json2"
 check "summary deterministic" cmp -s "$tmp/json" "$tmp/json2"
 
+# pmem: the same content in both forms gives the same content line; the form line differs
+"$BIN/tinspect" mkpmem "$tmp/c.pmem" --pes 100 --bytes 50 --fill random:3 --chunk-pes 8 >/dev/null
+"$BIN/tinspect" mkpmem "$tmp/s.pmem" --pes 100 --bytes 50 --fill random:3 --single --zlib >/dev/null
+"$BIN/tinspect" pmem "$tmp/c.pmem" >"$tmp/pc"
+check "pmem exit 0" test $? -eq 0
+"$BIN/tinspect" pmem "$tmp/s.pmem" >"$tmp/ps"
+check "pmem: same content, either form" test "$(grep '^content:' "$tmp/pc")" = "$(grep '^content:' "$tmp/ps")"
+check "pmem: chunked form" grep -qx 'form: version 2, 13 chunks of 8 PEs, stored' "$tmp/pc"
+check "pmem: single form" grep -qx 'form: version 1, one stream, zlib' "$tmp/ps"
+"$BIN/tinspect" pmem "$tmp/nonesuch.pmem" 2>"$tmp/err"
+check "pmem of a missing file exits 2" test $? -eq 2
+
 finish e2e_tinspect
