@@ -85,7 +85,7 @@ static void screen_alloc(warp_screen *s, uint32_t n, uint32_t pes)
     s->n = n;
     s->alpha = mp2_calloc(count, sizeof(float));
     s->color = mp2_calloc(count, sizeof(float));
-    s->src = mp2_malloc(count * sizeof(uint16_t));
+    s->src = mp2_malloc(count * sizeof(uint32_t));
     for (size_t i = 0; i < count; i++) s->src[i] = WARP_NO_SRC;
     s->sent = mp2_calloc(pes, sizeof(uint32_t));
 }
@@ -96,7 +96,7 @@ static void put(warp_screen *s, const int32_t q[3], float a, float c, uint32_t p
     MP2_ASSERT(s->src[i] == WARP_NO_SRC); /* M is one-to-one: each screen voxel once */
     s->alpha[i] = a;
     s->color[i] = c;
-    s->src[i] = (uint16_t)pe;
+    s->src[i] = pe;
     s->sent[pe]++;
     s->delivered++;
 }
@@ -207,15 +207,15 @@ static inline void add_sample(seg *g, double a, double c)
  * (segments of l->bs[2] samples, optionally precompositing runs from one source PE), then the
  * segments combined by the binary tree.  A sample of opacity 0 adds exactly nothing
  * (C += (1−A)·0·c, A += (1−A)·0), so it is skipped; only its message is counted. */
-static uint8_t composite_ray(const lay_t *l, const uint16_t *src, const float *a, const float *c,
+static uint8_t composite_ray(const lay_t *l, const uint32_t *src, const float *a, const float *c,
                              int precomposite, seg *sg, warp_comp *f)
 {
     uint32_t bz = l->bn[2], len = l->bs[2];
     for (uint32_t k = 0; k < bz; k++) {
         seg g = { 0, 0 }, run = { 0, 0 };
-        uint16_t run_src = WARP_NO_SRC;
+        uint32_t run_src = WARP_NO_SRC;
         for (uint32_t z = k * len; z < (k + 1) * len; z++) {
-            uint16_t sz = src[z];
+            uint32_t sz = src[z];
             if (!precomposite) {
                 if (sz != WARP_NO_SRC) f->messages++;
                 if (a[z] != 0) add_sample(&g, a[z], c[z]);
@@ -246,7 +246,7 @@ void warp_composite(const lay_t *l, const warp_screen *s, int precomposite, uint
 {
     uint32_t n = s->n;
     seg *sg = mp2_malloc(l->bn[2] * sizeof *sg);
-    uint16_t *src = mp2_malloc(n * sizeof *src);
+    uint32_t *src = mp2_malloc(n * sizeof *src);
     float *a = mp2_malloc(n * sizeof *a), *c = mp2_malloc(n * sizeof *c);
     memset(f, 0, sizeof *f);
     f->tree_levels = l->tree_levels;
@@ -526,22 +526,23 @@ static inline void sample_cell(const smp_ctx *X, int32_t q0, int32_t q1, int32_t
 
 /* The PE of every z of a ray as a baseline or margin processor: the block of its processor
  * q clamped to the cube (lay_pe_of_voxel; every factor of the layout a power of two, so its
- * products are shifts), as the 16-bit source number compositing sees; and the margin facts:
- * how many q lie outside the cube (returned), the largest per-axis distance of one from the
- * cube into *depth.  Four z at a time with SSE2 where there is SSE2. */
-static uint32_t ray_pes(const lay_t *l, const uint32_t sh[3], int32_t *q[3], uint16_t *pe,
+ * products are shifts), as the source number compositing sees; and the margin facts: how
+ * many q lie outside the cube (returned), the largest per-axis distance of one from the cube
+ * into *depth.  Eight z at a time with SSE2 where there is SSE2. */
+static uint32_t ray_pes(const lay_t *l, const uint32_t sh[3], int32_t *q[3], uint32_t *pe,
                         uint32_t *depth)
 {
     uint32_t n = l->n, zxs = log2_of(l->zx), zys = log2_of(l->zy), gxs = log2_of(l->gx);
     int32_t hi = (int32_t)n - 1;
     uint32_t z = 0, outside = 0, dmax = *depth;
 #if defined(__SSE2__)
-    /* in 16 bits, eight z at a time: every q of a ray lies within −2N .. 3N (N ≤ 512), every
-     * PE number below 2¹⁴, so the narrowing (signed saturation) changes no value */
+    /* the coordinates in 16 bits, eight z at a time: every q of a ray lies within −2N .. 3N
+     * (N ≤ 512), every PE's grid column and row below 2¹⁰, so the narrowing (signed
+     * saturation) changes no value; the PE number row·gx + column (below 2²⁰) in 32 bits */
     const __m128i zero = _mm_setzero_si128(), vhi = _mm_set1_epi16((int16_t)hi),
                   zmask = _mm_set1_epi16((int16_t)(l->zx - 1));
     const __m128i czx = _mm_cvtsi32_si128((int)zxs), czy = _mm_cvtsi32_si128((int)zys),
-                  cgx = _mm_cvtsi32_si128((int)gxs);
+                  cgx = _mm_cvtsi32_si128((int)gxs), cgh = _mm_cvtsi32_si128(16 - (int)gxs);
     __m128i mn = _mm_set1_epi16(INT16_MAX), mx = _mm_set1_epi16(INT16_MIN);
     for (; z + 8 <= n; z += 8) {
         __m128i b[3], out = zero;
@@ -560,7 +561,11 @@ static uint32_t ray_pes(const lay_t *l, const uint32_t sh[3], int32_t *q[3], uin
         outside += (mm & 0xffu) + (mm >> 8);
         __m128i px = _mm_add_epi16(_mm_sll_epi16(b[0], czx), _mm_and_si128(b[2], zmask));
         __m128i py = _mm_add_epi16(_mm_sll_epi16(b[1], czy), _mm_srl_epi16(b[2], czx));
-        _mm_storeu_si128((__m128i *)(void *)(pe + z), _mm_add_epi16(_mm_sll_epi16(py, cgx), px));
+        /* py·gx + px = py << gxs | px (px < gx): its low 16 bits, and the bits of py shifted
+         * beyond them (none below 64K PEs), interleaved into 32-bit numbers */
+        __m128i lo = _mm_add_epi16(_mm_sll_epi16(py, cgx), px), up = _mm_srl_epi16(py, cgh);
+        _mm_storeu_si128((__m128i *)(void *)(pe + z), _mm_unpacklo_epi16(lo, up));
+        _mm_storeu_si128((__m128i *)(void *)(pe + z + 4), _mm_unpackhi_epi16(lo, up));
     }
     /* the largest distance of a q from the cube: −min q or max q − (N − 1), over every axis */
     int16_t tn[8], tx[8];
@@ -582,7 +587,7 @@ static uint32_t ray_pes(const lay_t *l, const uint32_t sh[3], int32_t *q[3], uin
         outside += d > 0;
         if (d > dmax) dmax = d;
         uint32_t px = (b[0] << zxs) + (b[2] & (l->zx - 1)), py = (b[1] << zys) + (b[2] >> zxs);
-        pe[z] = (uint16_t)((py << gxs) + px);
+        pe[z] = (py << gxs) + px;
     }
     *depth = dmax;
     return outside;
@@ -590,15 +595,18 @@ static uint32_t ray_pes(const lay_t *l, const uint32_t sh[3], int32_t *q[3], uin
 
 /* sent[pe[z]]++ for every z of a ray, by runs of one PE (found eight z at a time with SSE2
  * where there is SSE2). */
-static void ray_sent(const uint16_t *pe, uint32_t n, uint32_t *sent)
+static void ray_sent(const uint32_t *pe, uint32_t n, uint32_t *sent)
 {
-    uint32_t start = 0, z = 1;
-    uint16_t cur = pe[0];
+    uint32_t start = 0, z = 1, cur = pe[0];
 #if defined(__SSE2__)
     for (; z + 8 <= n; z += 8) {
-        __m128i a = _mm_loadu_si128((const __m128i *)(const void *)(pe + z));
-        __m128i b = _mm_loadu_si128((const __m128i *)(const void *)(pe + z - 1));
-        unsigned m = (unsigned)_mm_movemask_epi8(_mm_cmpeq_epi16(a, b)) ^ 0xffffu;
+        /* pe[z + k] == pe[z + k − 1] for k = 0..7, the two 32-bit halves packed into one
+         * 16-bit lane per z (0 or −1: saturation keeps them) */
+        __m128i e0 = _mm_cmpeq_epi32(_mm_loadu_si128((const __m128i *)(const void *)(pe + z)),
+                                     _mm_loadu_si128((const __m128i *)(const void *)(pe + z - 1)));
+        __m128i e1 = _mm_cmpeq_epi32(_mm_loadu_si128((const __m128i *)(const void *)(pe + z + 4)),
+                                     _mm_loadu_si128((const __m128i *)(const void *)(pe + z + 3)));
+        unsigned m = (unsigned)_mm_movemask_epi8(_mm_packs_epi32(e0, e1)) ^ 0xffffu;
         while (m) {
             uint32_t k = (uint32_t)__builtin_ctz(m) >> 1;
             m &= ~(3u << (2 * k));
@@ -816,7 +824,7 @@ static void ray_minv(const minv_plan *mp, uint32_t n, int32_t i, int32_t j, int3
 
 /* Messages of one ray's samples src[z] (composite_ray's count): one per received sample, or
  * with precompositing one per run of a segment from one source PE. */
-static uint64_t ray_messages(const lay_t *l, const uint16_t *src, int precomposite)
+static uint64_t ray_messages(const lay_t *l, const uint32_t *src, int precomposite)
 {
     uint32_t n = l->n, len = l->bs[2];
     uint64_t m = 0;
@@ -825,9 +833,9 @@ static uint64_t ray_messages(const lay_t *l, const uint16_t *src, int precomposi
         return m;
     }
     for (uint32_t k = 0; k < n; k += len) {
-        uint16_t run_src = WARP_NO_SRC;
+        uint32_t run_src = WARP_NO_SRC;
         for (uint32_t z = k; z < k + len; z++) {
-            uint16_t sz = src[z];
+            uint32_t sz = src[z];
             if (sz != run_src || sz == WARP_NO_SRC) {
                 run_src = sz;
                 m += sz != WARP_NO_SRC;
@@ -865,7 +873,7 @@ enum { HOW_CELL = 0xfffffffeu, HOW_NONE = 0xffffffffu };
  * the segment on where the pixel can no longer change (pixel_decided on the segments so far,
  * composited front to back), the rest of the ray is not sampled, and the pixel is the grey
  * level the tree of every segment gives. */
-static uint8_t ray_pixel(const smp_ctx *X, const lay_t *l, const uint16_t *src,
+static uint8_t ray_pixel(const smp_ctx *X, const lay_t *l, const uint32_t *src,
                          const uint32_t *how, const float *na, const float *nc,
                          int32_t *const cq[3], float *const cf[3], int precomposite, seg *sg)
 {
@@ -874,9 +882,9 @@ static uint8_t ray_pixel(const smp_ctx *X, const lay_t *l, const uint16_t *src,
     uint8_t pix;
     for (uint32_t k = 0; k < bz; k++) {
         seg g = { 0, 0 }, run = { 0, 0 };
-        uint16_t run_src = WARP_NO_SRC;
+        uint32_t run_src = WARP_NO_SRC;
         for (uint32_t z = k * len; z < (k + 1) * len; z++) {
-            uint16_t sz = src[z];
+            uint32_t sz = src[z];
             if (precomposite && (sz != run_src || sz == WARP_NO_SRC)) {
                 if (run_src != WARP_NO_SRC) over(&g, &run);
                 run.c = run.a = 0;
@@ -1003,7 +1011,7 @@ void warp_frame_occ(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_al
     smp_view sv;
     smp_view_init(&sv, vw->r, vw->c);
     int32_t *buf = mp2_malloc(3 * (size_t)n * sizeof *buf);
-    uint16_t *src = mp2_malloc(n * sizeof *src), *rpe = mp2_malloc(n * sizeof *rpe);
+    uint32_t *src = mp2_malloc(n * sizeof *src), *rpe = mp2_malloc(n * sizeof *rpe);
     uint32_t *how = o ? mp2_malloc(n * sizeof *how) : NULL;
     seg *sg = mp2_malloc(l->bn[2] * sizeof *sg);
     /* the depth terms every ray shares: R's third row times (z − c) in double (view_tinv),
@@ -1078,7 +1086,7 @@ void warp_frame_occ(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_al
             for (uint32_t z = 0; z < n; z++) {
                 int32_t q[3] = { qx[z], qy[z], qz[z] };
                 int inside = (uint32_t)q[0] < n && (uint32_t)q[1] < n && (uint32_t)q[2] < n;
-                uint16_t pe;
+                uint32_t pe;
                 if (inside) {
                     uint32_t id = vnode[vol_index(n, (uint32_t)q[0], (uint32_t)q[1],
                                                   (uint32_t)q[2])];
@@ -1093,7 +1101,7 @@ void warp_frame_occ(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_al
                     } else {
                         how[z] = id;
                     }
-                    pe = (uint16_t)o->node[id].owner;
+                    pe = o->node[id].owner;
                 } else {
                     /* a margin processor, only where its sample reads a non-empty voxel: the
                      * PE of the nearest block, the contract's sample */
