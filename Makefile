@@ -46,7 +46,7 @@ MPI_PROG := $(if $(shell command -v $(MPICC) 2>/dev/null),$(BIN)/mp2sim-mpi)
 MPI_SRC  := sim/mpi_main.c sim/mpi_net.c
 MPI_OBJ  := $(MPI_SRC:%.c=$(BUILD)/mpi/%.o)
 
-.PHONY: all test asan clean run traces bench paper data fuzz fuzz-build isadoc mpi
+.PHONY: all test asan clean run traces bench whatif paper data fuzz fuzz-build isadoc mpi
 all: $(PROGS) $(MPI_PROG)
 mpi: $(BIN)/mp2sim-mpi
 
@@ -131,6 +131,12 @@ traces: all
 # Simulator speed on the committed benchmark traces (public tools only: bash, date).
 bench: all
 	@BIN=$(BIN) bash tools/bench.sh
+
+# The README's what-if table: frames/s of the MR brain at 256³ and 512³ on the MP-2, 64K and
+# 1M PEs at its speeds, and a current-technology machine (needs `make data`; long, and large
+# runs need up to ~12 GiB of host memory: see tools/whatif.sh).
+whatif: all
+	@BIN=$(BIN) bash tools/whatif.sh
 
 # The paper's tables next to the simulated ones (needs `make data`; long: every frame of
 # Tables 1-7; SIZES="64 128" runs a subset).

@@ -301,6 +301,67 @@ static void test_frame_equals_reference(void **state)
     vol_free(&vol);
 }
 
+/* Machines beyond the MP-2: 256x256 and 1024x1024 PEs (PE numbers of 16 and 20 bits),
+ * warp_frame equals the reference path in every number, per-PE sent included. */
+static void test_frame_equals_reference_big(void **state)
+{
+    (void)state;
+    vol_t vol;
+    assert_int_equal(vol_phantom("head", 128, &vol), 0);
+    cls_tf tf = cls_tf_default();
+    static const uint32_t pes[2] = { 65536, 1u << 20 };
+    static const double views[][3] = { { 30, 20, 10 }, { -20, 75, 40 } };
+    for (int pi = 0; pi < 2; pi++)
+        for (int alg = 0; alg < 4; alg++) {
+            int vi = (alg + pi) % 2;
+            cls_vol cv;
+            view_t vw;
+            lay_t l;
+            oct_set o;
+            bal_plan plan;
+            int oct = warp_octree((warp_alg)alg), pc = alg / 2 == pi;
+            cls_classify(&vol, &tf, &cv);
+            view_init(&vw, 128, views[vi][0], views[vi][1], views[vi][2]);
+            assert_int_equal(lay_init(&l, 128, pes[pi]), 0);
+            if (oct) {
+                oct_build(&vol, &l, 10, &o);
+                bal_none(&o, &l, &plan);
+            }
+            warp_screen rs, fs;
+            warp_comp rc, fc;
+            view_facts rf, ff;
+            uint8_t *ri = mp2_malloc(128 * 128), *fi = mp2_malloc(128 * 128);
+            warp_screen_build(&cv, &vw, &l, (warp_alg)alg, oct ? &o : NULL,
+                              oct ? &plan : NULL, &rs);
+            warp_composite(&l, &rs, pc, ri, &rc);
+            view_measure(&vw, &rf);
+            warp_frame(&cv, &vw, &l, (warp_alg)alg, oct ? &o : NULL, oct ? &plan : NULL, pc,
+                       fi, &fs, &fc, &ff);
+            assert_memory_equal(ri, fi, 128 * 128);
+            assert_int_equal(rs.samples, fs.samples);
+            assert_int_equal(rs.delivered, fs.delivered);
+            assert_int_equal(rs.margin, fs.margin);
+            assert_memory_equal(rs.sent, fs.sent, pes[pi] * sizeof(uint32_t));
+            uint64_t high = 0; /* the upper half of the PEs send (their top id bit set) */
+            for (uint32_t p = pes[pi] / 2; p < pes[pi]; p++) high += fs.sent[p];
+            assert_true(high > 0);
+            assert_int_equal(rc.messages, fc.messages);
+            assert_int_equal(rc.tree_steps, fc.tree_steps);
+            assert_true(memcmp(&rf, &ff, sizeof rf) == 0);
+            free(ri);
+            free(fi);
+            warp_screen_free(&rs);
+            warp_screen_free(&fs);
+            if (oct) {
+                bal_free(&plan);
+                oct_free(&o);
+            }
+            view_free(&vw);
+            cls_free(&cv);
+        }
+    vol_free(&vol);
+}
+
 int main(void)
 {
     static char errs[512];
@@ -314,6 +375,7 @@ int main(void)
         cmocka_unit_test(test_rms),
         cmocka_unit_test(test_mrbrain_rms_grows),
         cmocka_unit_test(test_frame_equals_reference),
+        cmocka_unit_test(test_frame_equals_reference_big),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

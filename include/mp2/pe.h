@@ -91,6 +91,10 @@ uint32_t pe_uniform_value(const mp2_bent *b, const uint32_t *val, uint64_t *div0
 void pe_init(mp2_pe *pe, const mp2_machine *m, uint32_t cap);
 /* The same for the pes PEs from machine PE base on (whole rows). */
 void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t cap, uint32_t base, uint32_t pes);
+/* The bytes per PE pe_init lays out for a declared need of cap, and the host bytes per PE
+ * of PE memory that takes (its stride). */
+uint32_t pe_cap_for(const mp2_machine *m, uint32_t cap);
+size_t pe_stride_for(uint32_t cap);
 /* Make bytes [0, end) of every PE's memory addressable on the host (end <= pmem_bytes). */
 void pe_ensure(mp2_pe *pe, uint64_t end);
 void pe_free(mp2_pe *pe);

@@ -77,8 +77,8 @@ enum { OC_NN = 0, OC_LEND = 4, OCON_BYTES = 4 };
 /* A node record in PMEM: the paper's 11 bytes per node.  The 7 bytes of "code" are the
  * Morton code, the value and the home PE; the 4 bytes of "spatial location and level" are
  * the local corner (x, y, z) inside the home block and the level. */
-enum { NR_HOME = 0,   /* u16: PE whose stored block holds the node's voxels */
-       NR_LEVEL = 2,  /* u8: edge 2^level voxels */
+enum { NR_HOME = 0,   /* u16: PE whose stored block holds the node's voxels (bits 0..15) */
+       NR_LEVEL = 2,  /* u8: edge 2^level voxels (bits 0..3); home PE bits 16..19 (4..7) */
        NR_X = 3, NR_Y = 4, NR_Z = 5, /* u8: lowest corner, local to the home block */
        NR_VALUE = 6,  /* u8: the voxel value every voxel of the node holds */
        NR_CODE = 7,   /* u32: Morton code of the corner in the home block */
@@ -107,9 +107,13 @@ uint32_t gen_ilog2(uint32_t v);
 
 /* Add a numeric .meta key. */
 void gen_meta_num(mp2_program *p, const char *key, long long v);
-/* Name img in p's .machine and .pmem directives, then write PPATH (the image) and TPATH
- * (the trace), each atomically.  0 or -1. */
-int gen_save(mp2_program *p, const mp2_pmem_image *img, const char *tpath, const char *ppath);
+/* Write PPATH, the initial memory of pes PEs of bytes each, one chunk of PEs at a time (fill
+ * writes PE pe's memory into m, zeroed, bytes long; the whole image is never held), name it
+ * in p's .machine and .pmem directives, then write TPATH (the trace); each atomically.
+ * 0 or -1. */
+typedef void (*gen_fill_fn)(const void *ctx, uint32_t pe, uint8_t *m);
+int gen_save(mp2_program *p, uint32_t pes, uint32_t bytes, gen_fill_fn fill, const void *ctx,
+             const char *tpath, const char *ppath);
 
 /* ACU loop: gen_loop_begin sets lp->s = 0 and places the top label; the body follows;
  * gen_loop_end increments and branches back while lp->s < n.  The two s registers are
