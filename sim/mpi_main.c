@@ -78,28 +78,22 @@ static int agree_status(int status)
     return all;
 }
 
-/* ---- the image's bytes of this rank's PEs into PE memory; the rest into scratch ---- */
-
-enum { SCRATCH = 1 << 18 };
+/* ---- the image's bytes of this rank's PEs into PE memory ----
+ * trace_place_pmem_range reads only the chunks of a chunked image that hold these PEs (a
+ * single-stream image is decoded whole and the rest skipped); offsets are from the first
+ * byte of this rank's first PE. */
 
 typedef struct range_place {
     mp2_pe *pe;
     size_t bytes;
-    uint8_t *scratch;
 } range_place;
 
 static uint8_t *place_range(void *ctx, size_t off, size_t *room)
 {
     range_place *rp = ctx;
     const size_t pe = off / rp->bytes, a = off % rp->bytes;
-    const size_t lo = rp->pe->base, hi = lo + rp->pe->pes;
-    if (pe >= lo && pe < hi) {
-        *room = rp->bytes - a;
-        return rp->pe->pmem + (pe - lo) * rp->pe->stride + a;
-    }
-    size_t left = pe < lo ? lo * rp->bytes - off : SCRATCH;
-    *room = left < SCRATCH ? left : SCRATCH;
-    return rp->scratch;
+    *room = rp->bytes - a;
+    return rp->pe->pmem + pe * rp->pe->stride + a;
 }
 
 static int load_range(mp2_sim *s)
@@ -110,10 +104,8 @@ static int load_range(mp2_sim *s)
         return 0;
     }
     pe_populate(&s->pe, p->pmem.bytes);
-    range_place rp = {&s->pe, p->pmem.bytes, mp2_malloc(SCRATCH)};
-    int rc = trace_place_pmem(p, place_range, &rp);
-    free(rp.scratch);
-    if (rc != 0)
+    range_place rp = {&s->pe, p->pmem.bytes};
+    if (trace_place_pmem_range(p, s->pe.base, s->pe.base + s->pe.pes, place_range, &rp) != 0)
         return -1;
     s->st.pmem_image_bytes = p->pmem.bytes;
     return 0;
@@ -159,45 +151,53 @@ static uint8_t *gather_frame(mp2_sim *s, int rank, uint32_t *w, uint32_t *h)
     return all;
 }
 
-/* Gather count items of `bytes` bytes from every rank into all (rank 0). */
-static void gather_blocks(const void *mine, size_t count, size_t bytes, void *all)
-{
-    MPI_Datatype t;
-    MPI_Type_contiguous((int)bytes, MPI_BYTE, &t);
-    MPI_Type_commit(&t);
-    MPI_Gather(mine, (int)count, t, all, (int)count, t, 0, MPI_COMM_WORLD);
-    MPI_Type_free(&t);
-}
-
-/* The end state on rank 0 (memory up to the highest byte any PE touched or the image size;
- * registers; ACU registers) written as sim_dump writes it. */
-static int dump_gathered(mp2_sim *s, int rank, const char *path)
+/* The end state (memory up to the highest byte any PE touched or the image size; registers;
+ * ACU registers) written by rank 0 as sim_dump writes it, one rank's PEs at a time: each
+ * rank packs its PEs' memory and register columns and sends them in rank order, so rank 0
+ * holds its own share and one other rank's, never the whole machine. */
+static int dump_gathered(mp2_sim *s, int rank, int size, const char *path)
 {
     const mp2_pe *pe = &s->pe;
     const uint32_t P = s->m->pes, n = pe->pes;
-    uint32_t bytes = s->st.pmem_image_bytes > s->st.hw_max ? s->st.pmem_image_bytes : s->st.hw_max;
-    uint8_t *mine = mp2_malloc((size_t)n * bytes + 1);
+    const uint32_t bytes =
+        s->st.pmem_image_bytes > s->st.hw_max ? s->st.pmem_image_bytes : s->st.hw_max;
+    const size_t mem_n = (size_t)n * bytes, reg_n = (size_t)MP2_NREGS * n;
+    uint8_t *mine = mp2_calloc(mem_n + 1, 1);
     for (uint32_t p = 0; p < n; p++)
         memcpy(mine + (size_t)p * bytes, pe->pmem + (size_t)p * pe->stride,
                bytes <= pe->cap ? bytes : pe->cap);
-    if (bytes > pe->cap)
-        for (uint32_t p = 0; p < n; p++)
-            memset(mine + (size_t)p * bytes + pe->cap, 0, bytes - pe->cap);
-    uint8_t *mem = rank == 0 ? mp2_malloc((size_t)P * bytes + 1) : NULL;
-    uint32_t *reg = rank == 0 ? mp2_malloc((size_t)MP2_NREGS * P * sizeof *reg) : NULL;
-    if (bytes)
-        gather_blocks(mine, n, bytes, mem);
+    int ok = 1;
+    if (rank != 0) {
+        MPI_Send(mine, (int)mem_n, MPI_BYTE, 0, 1, MPI_COMM_WORLD);
+        MPI_Send(pe->reg, (int)reg_n, MPI_UINT32_T, 0, 2, MPI_COMM_WORLD);
+    } else {
+        pmem_writer *w = pmem_writer_open(path, P, bytes, 1, MP2_PMEM_ZLIB, 0);
+        ok = w != NULL;
+        uint8_t *mem = mp2_malloc(mem_n + 1);
+        uint32_t *reg = mp2_malloc(reg_n * sizeof *reg);
+        for (int r = 0; r < size; r++) {
+            const uint8_t *m = mine;
+            const uint32_t *g = pe->reg;
+            if (r > 0) { /* every rank holds as many PEs as rank 0 (the rank rule) */
+                MPI_Recv(mem, (int)mem_n, MPI_BYTE, r, 1, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+                MPI_Recv(reg, (int)reg_n, MPI_UINT32_T, r, 2, MPI_COMM_WORLD,
+                         MPI_STATUS_IGNORE);
+                m = mem;
+                g = reg;
+            }
+            if (ok && pmem_writer_put(w, (uint32_t)r * n, (uint32_t)(r + 1) * n, m, bytes, NULL,
+                                      g, 1, n) != 0)
+                ok = 0;
+        }
+        if (w && ok)
+            ok = pmem_writer_close(w, s->acu.s) == 0;
+        else if (w)
+            pmem_writer_abort(w);
+        free(mem);
+        free(reg);
+    }
     free(mine);
-    for (uint32_t r = 0; r < MP2_NREGS; r++)
-        MPI_Gather(pe->reg + (size_t)r * n, (int)n, MPI_UINT32_T,
-                   rank == 0 ? reg + (size_t)r * P : NULL, (int)n, MPI_UINT32_T, 0,
-                   MPI_COMM_WORLD);
-    int rc = 0;
-    if (rank == 0)
-        rc = pmem_write_from(path, P, bytes, mem, bytes, NULL, reg, s->acu.s, MP2_PMEM_ZLIB);
-    free(mem);
-    free(reg);
-    return rc;
+    return ok ? 0 : -1;
 }
 
 /* The per-PE table on rank 0: the ranks' high-water marks and enabled cycles gathered. */
@@ -457,7 +457,7 @@ out:
             status = MP2_EXIT_INTERNAL;
         free(pix);
     }
-    if (dump_path && dump_gathered(&sim, rank, dump_path) != 0)
+    if (dump_path && dump_gathered(&sim, rank, size, dump_path) != 0)
         status = MP2_EXIT_INTERNAL;
     if (rank == 0 && !quiet)
         stats_print_summary(&sim, stdout);
