@@ -10,8 +10,10 @@
 # Each frame is generated once with pwarp (view 30,20,0, as make bench) into WORKDIR and
 # simulated with bin/mp2sim, one at a time.  A run is skipped, with the reason, where
 #   - the frame does not fit the 64 KB of PE memory (pwarp says so),
-#   - the simulator would need more memory than this host has available now (the trace's
-#     declared PE memory, its registers and per-PE state, times the PE count), or
+#   - the simulator would need more memory than this host has available now or than
+#     WHATIF_MAX_GIB (default 12: the host is shared) -- the trace's declared PE memory, its
+#     registers and per-PE state, times the PE count -- (the line says how much, and how
+#     many ranks of bin/mp2sim-mpi at 8 GiB each would hold it), or
 #   - WtO with static balancing above WHATIF_WTO_MAX_PES PEs (default 65536): the host's
 #     static balancing plan moves nodes one hop per iteration along a snake of all PEs, so
 #     its time grows with the square of the PE count (7 CPU s at 64K for 64³; about 30 CPU
@@ -26,6 +28,7 @@ BIN=${BIN:-bin}
 SIZES=${SIZES:-256 512}
 MACHINES=${MACHINES:-16k 64k 1m tech}
 WTO_MAX=${WHATIF_WTO_MAX_PES:-65536}
+MAX_GIB=${WHATIF_MAX_GIB:-12}
 VIEW=30,20,0
 mkdir -p "$W"
 if [ ! -f "${MP2_DATA:-data}/brain.256x256x109" ]; then
@@ -86,8 +89,11 @@ for n in $SIZES; do
                 continue
             fi
             need=$(need_bytes "$p.trace" "$pes") avail=$(avail_bytes)
-            if [ "$need" -gt "$avail" ]; then
-                cell[$key]="not run (needs $(gib "$need") GiB, $(gib "$avail") GiB free)"
+            cap=$(awk -v g="$MAX_GIB" 'BEGIN { printf "%.0f", g * 2^30 }')
+            [ "$cap" -lt "$avail" ] && avail=$cap
+            if [ ! -f "$p.$mach.json" ] && [ "$need" -gt "$avail" ]; then
+                ranks=$(awk -v b="$need" 'BEGIN { r = b / (8 * 2^30); print (r == int(r)) ? r : int(r) + 1 }')
+                cell[$key]="not run (needs $(gib "$need") GiB; $ranks ranks of 8 GiB)"
                 printf '%s\t%s\t%s\t%s\t%s\n' "$n" "$alg" "$mach" "$pes" "${cell[$key]}"
                 continue
             fi
@@ -104,8 +110,8 @@ for n in $SIZES; do
             fi
             cyc=$(frame_cycles "$j") mhz=$(mhz_of "$cfg")
             read -r wall kb <"$p.$mach.time" 2>/dev/null || { wall=?; kb=0; }
-            ms=$(awk -v c="$cyc" -v f="$mhz" 'BEGIN { printf "%.2f", c / f / 1000 }')
-            fps=$(awk -v c="$cyc" -v f="$mhz" 'BEGIN { printf "%.2f", f * 1e6 / c }')
+            ms=$(awk -v c="$cyc" -v f="$mhz" 'BEGIN { printf "%.4g", c / f / 1000 }')
+            fps=$(awk -v c="$cyc" -v f="$mhz" 'BEGIN { printf "%.4g", f * 1e6 / c }')
             cell[$key]="$fps ($ms ms)"
             printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$n" "$alg" "$mach" "$pes" run "$ms" \
                 "$fps" "$wall" "$(gib $((kb * 1024)))"
