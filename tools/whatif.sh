@@ -111,7 +111,8 @@ for n in $SIZES; do
             cyc=$(frame_cycles "$j") mhz=$(mhz_of "$cfg")
             read -r wall kb <"$p.$mach.time" 2>/dev/null || { wall=?; kb=0; }
             ms=$(awk -v c="$cyc" -v f="$mhz" 'BEGIN { printf "%.4g", c / f / 1000 }')
-            fps=$(awk -v c="$cyc" -v f="$mhz" 'BEGIN { printf "%.4g", f * 1e6 / c }')
+            fps=$(awk -v c="$cyc" -v f="$mhz" 'BEGIN { v = f * 1e6 / c
+                if (v >= 1000) printf "%.0f", v; else printf "%.4g", v }')
             cell[$key]="$fps ($ms ms)"
             printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$n" "$alg" "$mach" "$pes" run "$ms" \
                 "$fps" "$wall" "$(gib $((kb * 1024)))"
