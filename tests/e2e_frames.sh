@@ -1,26 +1,24 @@
 #!/usr/bin/env bash
-# The committed frame traces: regenerating them gives byte-identical files (the .pmem images
-# the same contents: pwarp writes the chunked form, the committed ones may be single-stream),
-# and the simulator renders each to pwarp's native image within one grey level with no router
-# collisions.
+# The committed frame traces: regenerating them gives byte-identical files (.pmem images: the
+# same memory, whatever the form), and the simulator
+# renders each to pwarp's native image within one grey level with no router collisions.
 set -u
 . "$(dirname "$0")/lib_e2e.sh"
 
-# the PE count, bytes per PE and CRC-32 of memory and registers of two .pmem images agree
-same_pmem() {
-    local a b
-    a=$("$BIN/tinspect" pmem "$1" 2>&1 | grep '^content:') || return 1
-    b=$("$BIN/tinspect" pmem "$2" 2>&1 | grep '^content:') || return 1
-    [ "$a" = "$b" ]
-}
-
 BIN=$BIN bash tools/gen-frames.sh "$tmp/frames" 2>"$tmp/gen.log"
 check "gen-frames runs" test $? -eq 0
+# the committed images are the version 1 single stream, pwarp now writes chunked images:
+# those are compared by what they hold (tinspect pmem's content line), the rest byte for byte
+same_content() {
+    local a b
+    a=$("$BIN/tinspect" pmem "$1" 2>&1 | grep '^content:') && b=$("$BIN/tinspect" pmem "$2" 2>&1 |
+        grep '^content:') && [ "$a" = "$b" ]
+}
 for f in traces/frames/*; do
-    g="$tmp/frames/$(basename "$f")"
     case $f in
-    *.pmem) check "regenerated $(basename "$f") holds the same contents" same_pmem "$f" "$g" ;;
-    *) check "regenerated $(basename "$f") is byte-identical" cmp -s "$f" "$g" ;;
+    *.pmem) check "regenerated $(basename "$f") holds the same memory" \
+        same_content "$f" "$tmp/frames/$(basename "$f")" ;;
+    *) check "regenerated $(basename "$f") is byte-identical" cmp -s "$f" "$tmp/frames/$(basename "$f")" ;;
     esac
 done
 for f in "$tmp"/frames/*; do
