@@ -610,9 +610,7 @@ static int op_xget(mp2_sim *s, const mp2_insn *in, int copy, uint64_t *cycles)
                 xx = 0;
         }
     }
-    uint64_t w = word_clocks(m->xnet_bits_per_clock);
-    uint64_t cyc = copy ? m->cost[CLASS_XCOPY] + (uint64_t)dist * (m->xnet_setup + w)
-                        : m->cost[CLASS_XPIPE] + m->xnet_setup + w + (uint64_t)m->xnet_hop * dist;
+    uint64_t cyc = xnet_transfer_cycles(m, dist, copy);
     s->st.net.xnet_cycles += cyc;
     s->st.net.xnet_words += c->gactive;
     *cycles += cyc;
@@ -620,28 +618,6 @@ static int op_xget(mp2_sim *s, const mp2_insn *in, int copy, uint64_t *cycles)
 }
 
 /* ---- reductions ---- */
-
-static float as_f(uint32_t u)
-{
-    float f;
-    memcpy(&f, &u, sizeof f);
-    return f;
-}
-
-static uint32_t as_u(float f)
-{
-    uint32_t u;
-    memcpy(&u, &f, sizeof u);
-    return u;
-}
-
-static uint32_t log2_ceil(uint32_t v)
-{
-    uint32_t l = 0;
-    while ((1u << l) < v && l < 31)
-        l++;
-    return l;
-}
 
 /* reduce.c's pairwise tree over positions [0, n) of (have, value) leaves, in place. */
 static void tree(float *b, uint8_t *h, uint32_t n)
@@ -707,14 +683,14 @@ static int op_reduce(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
         } else if (op == OP_raddf) {
             for (uint32_t p = 0; p < n; p++) {
                 c->fhave[p] = act[p] ? 1 : 0;
-                c->fbuf[p] = act[p] ? as_f(v[p]) : 0.0f;
+                c->fbuf[p] = act[p] ? net_as_f(v[p]) : 0.0f;
             }
             tree(c->fbuf, c->fhave, n);
             part[0] = c->fhave[0];
-            part[1] = as_u(c->fbuf[0]);
+            part[1] = net_as_u(c->fbuf[0]);
         } else {
             MP2_ASSERT(op == OP_rmaxf || op == OP_rminf);
-            uint32_t best = as_u(op == OP_rmaxf ? -INFINITY : INFINITY);
+            uint32_t best = net_as_u(op == OP_rmaxf ? -INFINITY : INFINITY);
             for (uint32_t p = 0; p < n; p++)
                 if (act[p])
                     best = op == OP_rmaxf ? isa_fmax(best, v[p]) : isa_fmin(best, v[p]);
@@ -734,14 +710,14 @@ static int op_reduce(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
             uint8_t *h = mp2_malloc((size_t)c->size);
             for (int k = 0; k < c->size; k++) {
                 h[k] = (uint8_t)all[2 * k];
-                b[k] = as_f(all[2 * k + 1]);
+                b[k] = net_as_f(all[2 * k + 1]);
             }
             tree(b, h, (uint32_t)c->size);
-            r = as_u(h[0] ? b[0] : 0.0f);
+            r = net_as_u(h[0] ? b[0] : 0.0f);
             free(b);
             free(h);
         } else {
-            uint32_t best = as_u(op == OP_rmaxf ? -INFINITY : INFINITY);
+            uint32_t best = net_as_u(op == OP_rmaxf ? -INFINITY : INFINITY);
             for (int k = 0; k < c->size; k++)
                 best = op == OP_rmaxf ? isa_fmax(best, all[2 * k + 1])
                                       : isa_fmin(best, all[2 * k + 1]);
@@ -753,7 +729,7 @@ static int op_reduce(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
     }
     s->acu.s[in->a[0]] = r;
     uint64_t cyc = m->cost[CLASS_REDUCE] + m->reduce_setup +
-                   (uint64_t)m->reduce_step * log2_ceil(m->pes);
+                   (uint64_t)m->reduce_step * net_log2_ceil(m->pes);
     s->st.net.reduce_cycles += cyc;
     *cycles += cyc;
     return 0;
@@ -780,7 +756,7 @@ static int op_scanadd(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
             dst[p] = acc;
         }
     uint64_t cyc = m->cost[CLASS_SCAN] + m->reduce_setup +
-                   2ull * m->scan_step * log2_ceil(m->pes);
+                   2ull * m->scan_step * net_log2_ceil(m->pes);
     s->st.net.reduce_cycles += cyc;
     *cycles += cyc;
     return 0;

@@ -3,6 +3,8 @@
 #ifndef MP2_NET_INTERNAL_H
 #define MP2_NET_INTERNAL_H
 
+#include <string.h>
+
 #include "mp2/net.h"
 
 struct mp2_net {
@@ -32,6 +34,38 @@ static inline uint32_t word_clocks(uint32_t bits_per_clock)
 {
     uint32_t b = bits_per_clock ? bits_per_clock : 1;
     return (32 + b - 1) / b;
+}
+
+/* Cycles of one X-net transfer of dist steps (pipe mode, or copy mode if copy). */
+static inline uint64_t xnet_transfer_cycles(const mp2_machine *m, uint32_t dist, int copy)
+{
+    uint64_t w = word_clocks(m->xnet_bits_per_clock);
+    return copy ? m->cost[CLASS_XCOPY] + (uint64_t)dist * (m->xnet_setup + w)
+                : m->cost[CLASS_XPIPE] + m->xnet_setup + w + (uint64_t)m->xnet_hop * dist;
+}
+
+/* The reductions' f32 values as the words registers hold, and back. */
+static inline float net_as_f(uint32_t u)
+{
+    float f;
+    memcpy(&f, &u, sizeof f);
+    return f;
+}
+
+static inline uint32_t net_as_u(float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, sizeof u);
+    return u;
+}
+
+/* Levels of a binary tree over v leaves: ceil(log2 v). */
+static inline uint32_t net_log2_ceil(uint32_t v)
+{
+    uint32_t l = 0;
+    while ((1u << l) < v && l < 31)
+        l++;
+    return l;
 }
 
 #endif

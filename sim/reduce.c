@@ -14,28 +14,6 @@
 #include "mp2/util.h"
 #include "net_internal.h"
 
-static uint32_t log2_ceil(uint32_t v)
-{
-    uint32_t l = 0;
-    while ((1u << l) < v && l < 31)
-        l++;
-    return l;
-}
-
-static float as_f(uint32_t u)
-{
-    float f;
-    memcpy(&f, &u, sizeof f);
-    return f;
-}
-
-static uint32_t as_u(float f)
-{
-    uint32_t u;
-    memcpy(&u, &f, sizeof u);
-    return u;
-}
-
 /* Pairwise f32 sum over positions [0, n): levels combine neighbours 2k and 2k+1. */
 static float tree_sum(mp2_net *nt, const uint32_t *v, const uint8_t *active, uint32_t n)
 {
@@ -43,7 +21,7 @@ static float tree_sum(mp2_net *nt, const uint32_t *v, const uint8_t *active, uin
     uint8_t *h = nt->fhave;
     for (uint32_t p = 0; p < n; p++) {
         h[p] = active[p] ? 1 : 0;
-        b[p] = active[p] ? as_f(v[p]) : 0.0f;
+        b[p] = active[p] ? net_as_f(v[p]) : 0.0f;
     }
     for (uint32_t len = n; len > 1; len = (len + 1) / 2) {
         for (uint32_t k = 0; 2 * k < len; k++) {
@@ -78,7 +56,7 @@ uint32_t red_reduce(mp2_net *n, mp2_opcode op, const uint32_t *v, const uint8_t 
                 r += v[p];
         break;
     case OP_raddf:
-        r = as_u(tree_sum(n, v, active, pes));
+        r = net_as_u(tree_sum(n, v, active, pes));
         break;
     case OP_rmax:
     case OP_rmin: {
@@ -97,7 +75,7 @@ uint32_t red_reduce(mp2_net *n, mp2_opcode op, const uint32_t *v, const uint8_t 
         /* the fmin/fmax of isa.def folded in PE order from the empty-set value: NaNs are
          * skipped, so the result is the extreme of the active non-NaN values (-0 < +0),
          * and the empty value when there is none */
-        uint32_t best = as_u(op == OP_rmaxf ? -INFINITY : INFINITY);
+        uint32_t best = net_as_u(op == OP_rmaxf ? -INFINITY : INFINITY);
         for (uint32_t p = 0; p < pes; p++)
             if (active[p])
                 best = op == OP_rmaxf ? isa_fmax(best, v[p]) : isa_fmin(best, v[p]);
@@ -120,7 +98,7 @@ uint32_t red_reduce(mp2_net *n, mp2_opcode op, const uint32_t *v, const uint8_t 
         MP2_ASSERT(!"red_reduce: not a reduction opcode");
     }
     uint64_t c = m->cost[CLASS_REDUCE] + m->reduce_setup +
-                 (uint64_t)m->reduce_step * log2_ceil(pes);
+                 (uint64_t)m->reduce_step * net_log2_ceil(pes);
     if (st)
         st->reduce_cycles += c;
     *cycles = c;
@@ -139,7 +117,7 @@ uint64_t red_scanadd(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint8
             dst[p] = acc;
         }
     uint64_t c = m->cost[CLASS_SCAN] + m->reduce_setup +
-                 2ull * m->scan_step * log2_ceil(m->pes);
+                 2ull * m->scan_step * net_log2_ceil(m->pes);
     if (st)
         st->reduce_cycles += c;
     return c;

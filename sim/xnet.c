@@ -105,10 +105,7 @@ uint64_t xnet_get(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint8_t 
                 xx = 0;
         }
     }
-    uint64_t w = word_clocks(m->xnet_bits_per_clock);
-    uint64_t cycles = copy ? m->cost[CLASS_XCOPY] + (uint64_t)dist * (m->xnet_setup + w)
-                           : m->cost[CLASS_XPIPE] + m->xnet_setup + w +
-                                 (uint64_t)m->xnet_hop * dist;
+    uint64_t cycles = xnet_transfer_cycles(m, dist, copy);
     if (st) {
         st->xnet_cycles += cycles;
         st->xnet_words += words;
