@@ -619,22 +619,6 @@ static int op_xget(mp2_sim *s, const mp2_insn *in, int copy, uint64_t *cycles)
 
 /* ---- reductions ---- */
 
-/* reduce.c's pairwise tree over positions [0, n) of (have, value) leaves, in place. */
-static void tree(float *b, uint8_t *h, uint32_t n)
-{
-    for (uint32_t len = n; len > 1; len = (len + 1) / 2)
-        for (uint32_t k = 0; 2 * k < len; k++) {
-            uint32_t i = 2 * k, j = 2 * k + 1;
-            if (j < len && h[j]) {
-                b[k] = h[i] ? b[i] + b[j] : b[j];
-                h[k] = 1;
-            } else {
-                b[k] = b[i];
-                h[k] = h[i];
-            }
-        }
-}
-
 static int op_reduce(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
 {
     mpi_ctx *c = s->par->ctx;
@@ -685,7 +669,7 @@ static int op_reduce(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
                 c->fhave[p] = act[p] ? 1 : 0;
                 c->fbuf[p] = act[p] ? net_as_f(v[p]) : 0.0f;
             }
-            tree(c->fbuf, c->fhave, n);
+            net_f32_tree(c->fbuf, c->fhave, n);
             part[0] = c->fhave[0];
             part[1] = net_as_u(c->fbuf[0]);
         } else {
@@ -712,7 +696,7 @@ static int op_reduce(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
                 h[k] = (uint8_t)all[2 * k];
                 b[k] = net_as_f(all[2 * k + 1]);
             }
-            tree(b, h, (uint32_t)c->size);
+            net_f32_tree(b, h, (uint32_t)c->size);
             r = net_as_u(h[0] ? b[0] : 0.0f);
             free(b);
             free(h);

@@ -59,6 +59,23 @@ static inline uint32_t net_as_u(float f)
     return u;
 }
 
+/* The reductions' pairwise f32 tree over positions [0, n) of (have, value) leaves, in place:
+ * levels combine neighbours 2k and 2k+1; the sum is b[0] if h[0]. */
+static inline void net_f32_tree(float *b, uint8_t *h, uint32_t n)
+{
+    for (uint32_t len = n; len > 1; len = (len + 1) / 2)
+        for (uint32_t k = 0; 2 * k < len; k++) {
+            uint32_t i = 2 * k, j = 2 * k + 1;
+            if (j < len && h[j]) {
+                b[k] = h[i] ? b[i] + b[j] : b[j];
+                h[k] = 1;
+            } else {
+                b[k] = b[i];
+                h[k] = h[i];
+            }
+        }
+}
+
 /* Levels of a binary tree over v leaves: ceil(log2 v). */
 static inline uint32_t net_log2_ceil(uint32_t v)
 {

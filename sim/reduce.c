@@ -23,18 +23,7 @@ static float tree_sum(mp2_net *nt, const uint32_t *v, const uint8_t *active, uin
         h[p] = active[p] ? 1 : 0;
         b[p] = active[p] ? net_as_f(v[p]) : 0.0f;
     }
-    for (uint32_t len = n; len > 1; len = (len + 1) / 2) {
-        for (uint32_t k = 0; 2 * k < len; k++) {
-            uint32_t i = 2 * k, j = 2 * k + 1;
-            if (j < len && h[j]) {
-                b[k] = h[i] ? b[i] + b[j] : b[j];
-                h[k] = 1;
-            } else {
-                b[k] = b[i];
-                h[k] = h[i];
-            }
-        }
-    }
+    net_f32_tree(b, h, n);
     return h[0] ? b[0] : 0.0f;
 }
 
