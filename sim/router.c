@@ -36,6 +36,12 @@ struct rtr_arb {
                                    senders in this operation */
     uint32_t tepoch;
     uint32_t *live;             /* source ports with pending requests, ascending */
+    /* The last routing's pattern and result: route_rounds depends only on which source PE
+     * sends to which destination port, so a repeated pattern (two values sent along the same
+     * targets under the same E-bits) is not arbitrated again. */
+    uint32_t *mkey, *mnew;      /* per PE: the destination port, or UINT32_MAX when inactive */
+    uint64_t mrounds, mconflicts;
+    int mvalid;
 };
 
 void rtr_free_scratch(mp2_net *n)
@@ -58,6 +64,8 @@ void rtr_free_scratch(mp2_net *n)
     free(a->tmark);
     free(a->tcnt);
     free(a->live);
+    free(a->mkey);
+    free(a->mnew);
     free(a);
     n->arb = NULL;
 }
@@ -83,6 +91,8 @@ static struct rtr_arb *arb_get(mp2_net *n, uint32_t nports)
     a->tmark = mp2_calloc(pes, sizeof *a->tmark);
     a->tcnt = mp2_calloc(pes, sizeof *a->tcnt);
     a->live = mp2_calloc(nports, sizeof *a->live);
+    a->mkey = mp2_calloc(pes, sizeof *a->mkey);
+    a->mnew = mp2_calloc(pes, sizeof *a->mnew);
     n->arb = a;
     return a;
 }
@@ -142,8 +152,8 @@ static uint64_t heap_pop(uint64_t *h, uint32_t *len)
  * O(C log P) per connection made (C = PEs per cluster), so an operation costs
  * O(messages * C * log) whatever the pattern (all-to-one included), with the same rounds and
  * conflicts as visiting every port in every round. */
-static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *active,
-                             mp2_netstats *st)
+static uint64_t arbitrate(mp2_net *n, const uint32_t *target, const uint8_t *active,
+                          mp2_netstats *st)
 {
     const mp2_machine *m = n->m;
     uint32_t nports = m->pes / (m->cluster_x * m->cluster_y);
@@ -304,6 +314,32 @@ static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *
         nlive -= emptied;
     }
     return rounds;
+}
+
+/* arbitrate, or the last result again when the pattern (the destination port of every active
+ * PE) is the same as last time: the rounds and the conflicts added are the same. */
+static uint64_t route_rounds(mp2_net *n, const uint32_t *target, const uint8_t *active,
+                             mp2_netstats *st)
+{
+    const mp2_machine *m = n->m;
+    struct rtr_arb *a = arb_get(n, m->pes / (m->cluster_x * m->cluster_y));
+    const uint32_t NONE = UINT32_MAX;
+    uint32_t *key = a->mnew, diff = 0;
+    for (uint32_t p = 0; p < m->pes; p++) {
+        key[p] = active[p] ? n->port[target[p]] : NONE;
+        diff |= key[p] ^ a->mkey[p];
+    }
+    if (!(a->mvalid && diff == 0)) {
+        mp2_netstats loc = {0};
+        a->mrounds = arbitrate(n, target, active, &loc);
+        a->mconflicts = loc.router_conflicts;
+        a->mnew = a->mkey;
+        a->mkey = key;
+        a->mvalid = 1;
+    }
+    if (st)
+        st->router_conflicts += a->mconflicts;
+    return a->mrounds;
 }
 
 uint64_t rtr_rounds(mp2_net *n, const uint32_t *target, const uint8_t *active,
