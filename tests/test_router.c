@@ -292,6 +292,43 @@ static void test_arbitration_matches_reference(void **state)
     }
 }
 
+/* One scratch, a run of operations whose patterns repeat or change by one PE (its target moved
+ * to another port, moved within its port, the PE made inactive, then the first pattern again):
+ * every operation gives the reference's rounds and conflicts, so a remembered result is used
+ * only for the same pattern. */
+static void test_repeated_patterns(void **state)
+{
+    (void)state;
+    rig r;
+    rig_init(&r, 32, 32);
+    uint32_t x = 5, *first = mp2_calloc(r.m.pes, 4);
+    for (uint32_t p = 0; p < r.m.pes; p++)
+        first[p] = r.dest[p] = (test_rand(&x) >> 4) % 48; /* three hot ports */
+    for (int step = 0; step < 12; step++) {
+        uint32_t p = test_rand(&x) % r.m.pes;
+        switch (step % 6) {
+        case 0: break;                                                   /* the same */
+        case 1: r.dest[p] = (r.dest[p] + 16 * (1 + test_rand(&x) % 40)) % r.m.pes; break;
+        case 2: r.dest[p] ^= 1; break;                                   /* same port */
+        case 3: r.act[p] = 0; break;
+        case 4: r.act[p] = 1; r.dest[p] = 0; break;
+        default: memcpy(r.dest, first, r.m.pes * 4); memset(r.act, 1, r.m.pes); break;
+        }
+        uint64_t want_rounds, want_conf, cyc;
+        uint32_t bad;
+        reference_rounds(&r.m, r.dest, r.act, &want_rounds, &want_conf);
+        mp2_netstats st = {0};
+        if (step % 2)
+            assert_int_equal(rtr_send(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
+        else
+            assert_int_equal(rtr_fetch(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
+        assert_int_equal(st.router_rounds, want_rounds);
+        assert_int_equal(st.router_conflicts, want_conf);
+    }
+    free(first);
+    rig_free(&r);
+}
+
 /* All-to-one on a million PEs (65,536 ports of 16): the destination port takes one message a
  * round, port 0 drains first, every other live port is blocked in every round:
  * 2^20 rounds and 16 * Q(Q-1)/2 conflicts for Q = 65,536 ports.  The direct arbitration
@@ -372,6 +409,7 @@ int main(void)
         cmocka_unit_test(test_collision_winner),
         cmocka_unit_test(test_fetch_and_faults),
         cmocka_unit_test(test_arbitration_matches_reference),
+        cmocka_unit_test(test_repeated_patterns),
         cmocka_unit_test(test_all_to_one_1m),
         cmocka_unit_test(test_store_overlap),
     };
