@@ -71,6 +71,7 @@ struct mp2_engine {
     uint8_t ust[MP2_NREGS];
     uint32_t uval[MP2_NREGS];
     uint8_t full[MP2_ENABLE_DEPTH + 1];
+    uint32_t nmem;        /* held entries that read or write PE memory in the lanes */
 };
 
 enum { U_NONE, U_VALID, U_LAZY };
@@ -289,6 +290,20 @@ int eng_flushing(const mp2_sim *s) { return s->eng && s->eng->flushing; }
 
 static int run_batch(mp2_sim *s);
 
+/* A load or store of PE memory (ld, st, ldx, stx). */
+static int is_mem(const mp2_bent *b)
+{
+    if (b->kind != BENT_OP)
+        return 0;
+    switch (b->in->op) {
+    case OP_ld8: case OP_ld16: case OP_ld32: case OP_st8: case OP_st16: case OP_st32:
+    case OP_ldx8: case OP_ldx16: case OP_ldx32: case OP_stx8: case OP_stx16: case OP_stx32:
+        return 1;
+    default:
+        return 0;
+    }
+}
+
 /* Append one entry (a full store runs first). */
 static int push(mp2_sim *s, const mp2_bent *b, uint64_t cycles)
 {
@@ -308,7 +323,25 @@ static int push(mp2_sim *s, const mp2_bent *b, uint64_t cycles)
     e->b[e->n] = *b;
     e->cyc[e->n] = cycles;
     e->n++;
+    e->nmem += (uint32_t)is_mem(b);
     return 0;
+}
+
+/* A store b of one value (usrc) to one address (b->val) of `width` bytes, under E-bits set on
+ * every PE: when the bytes lie in uniform units and no held entry reads or writes PE memory
+ * (so no earlier entry can see the difference), it is done now, into the shadow, and held as
+ * BENT_HW (the lanes raise the high-water marks).  Otherwise an ordinary entry. */
+static int push_store(mp2_sim *s, mp2_bent *b, uint64_t cycles, int full, unsigned width)
+{
+    struct mp2_engine *e = s->eng;
+    mp2_pe *pe = &s->pe;
+    if (full && b->usrc && e->nmem == 0 && (uint64_t)b->val + width <= pe->pmem_bytes &&
+        pe_uniform_unit(pe, b->val >> MP2_UNIT_SHIFT) &&
+        pe_uniform_unit(pe, (b->val + width - 1) >> MP2_UNIT_SHIFT)) {
+        pe_write_all(pe, b->val, &b->uval, width);
+        b->kind = BENT_HW;
+    }
+    return push(s, b, cycles);
 }
 
 /* Register r's column must hold its value from here on. */
@@ -391,7 +424,7 @@ int eng_add(mp2_sim *s, const mp2_bent *bin, uint64_t cycles)
             b.usrc = 1; /* the same value to the same address on every active PE */
             b.uval = e->uval[d];
         }
-        return push(s, &b, cycles);
+        return push_store(s, &b, cycles, full, op == OP_st8 ? 1 : op == OP_st16 ? 2 : 4);
     case OP_ldx8: case OP_ldx16: case OP_ldx32:
     case OP_stx8: case OP_stx16: case OP_stx32: {
         const int store = op == OP_stx8 || op == OP_stx16 || op == OP_stx32;
@@ -401,7 +434,6 @@ int eng_add(mp2_sim *s, const mp2_bent *bin, uint64_t cycles)
             /* one address for every PE: a direct access (a bad one faults in the lanes) */
             b.uaddr = 1;
             b.val = e->uval[ra] + in->imm;
-            pe_ensure(pe, (uint64_t)b.val + width);
         } else if ((rc = need(s, ra)) != 0) {
             return rc;
         }
@@ -410,7 +442,7 @@ int eng_add(mp2_sim *s, const mp2_bent *bin, uint64_t cycles)
                 b.usrc = 1;
                 b.uval = e->uval[d];
             }
-            return push(s, &b, cycles);
+            return b.uaddr ? push_store(s, &b, cycles, full, width) : push(s, &b, cycles);
         }
         if (!full && (rc = need(s, d)) != 0)
             return rc;
@@ -493,7 +525,7 @@ static void flush_whole(struct mp2_engine *e)
         run_range(e, ch, 0, pe->pes, e->act);
         if (ch->state != CH_GROW)
             break;
-        pe_ensure(pe, ch->lx.grow_top);
+        pe_materialise_need(pe, &ch->lx);
         ch->state = CH_RUN;
     }
 }
@@ -510,16 +542,17 @@ static void flush_ranges(struct mp2_engine *e)
     }
     for (;;) {
         pass(e);
-        uint64_t grow = 0;
+        /* ranges that would write into uniform units: the units materialised between passes
+         * (no range runs meanwhile), then those ranges go on */
+        int grow = 0;
         for (uint32_t c = 0; c < e->nchunks; c++)
-            if (e->ch[c].state == CH_GROW && e->ch[c].lx.grow_top > grow)
-                grow = e->ch[c].lx.grow_top;
-        if (grow == 0)
-            break;
-        pe_ensure(pe, grow);
-        for (uint32_t c = 0; c < e->nchunks; c++)
-            if (e->ch[c].state == CH_GROW)
+            if (e->ch[c].state == CH_GROW) {
+                pe_materialise_need(pe, &e->ch[c].lx);
                 e->ch[c].state = CH_RUN;
+                grow = 1;
+            }
+        if (!grow)
+            break;
     }
 }
 
@@ -580,6 +613,7 @@ static int run_batch(mp2_sim *s)
     }
     const uint32_t n = e->n;
     e->n = 0;
+    e->nmem = 0;
     if (kg < n) {
         e->counts_valid = 0;
         e->flushing = 1;

@@ -45,21 +45,13 @@ static int agree_status(int status)
 }
 
 /* ---- the image's bytes of this rank's PEs into PE memory ----
- * trace_place_pmem_range reads only the chunks of a chunked image that hold these PEs (a
+ * trace_stream_pmem_range reads only the chunks of a chunked image that hold these PEs (a
  * single-stream image is decoded whole and the rest skipped); offsets are from the first
  * byte of this rank's first PE. */
 
-typedef struct range_place {
-    mp2_pe *pe;
-    size_t bytes;
-} range_place;
-
-static uint8_t *place_range(void *ctx, size_t off, size_t *room)
+static void range_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
 {
-    range_place *rp = ctx;
-    const size_t pe = off / rp->bytes, a = off % rp->bytes;
-    *room = rp->bytes - a;
-    return rp->pe->pmem + pe * rp->pe->stride + a;
+    pe_load_put(ctx, off, data, n);
 }
 
 static int load_range(mp2_sim *s)
@@ -69,9 +61,9 @@ static int load_range(mp2_sim *s)
         s->st.pmem_image_bytes = 0;
         return 0;
     }
-    pe_populate(&s->pe, p->pmem.bytes);
-    range_place rp = {&s->pe, p->pmem.bytes};
-    if (trace_place_pmem_range(p, s->pe.base, s->pe.base + s->pe.pes, place_range, &rp) != 0)
+    pe_loader ld;
+    pe_load_begin(&ld, &s->pe, 0, s->pe.pes, p->pmem.bytes);
+    if (trace_stream_pmem_range(p, s->pe.base, s->pe.base + s->pe.pes, range_sink, &ld) != 0)
         return -1;
     s->st.pmem_image_bytes = p->pmem.bytes;
     return 0;
@@ -129,9 +121,7 @@ static int dump_gathered(mp2_sim *s, int rank, int size, const char *path)
         s->st.pmem_image_bytes > s->st.hw_max ? s->st.pmem_image_bytes : s->st.hw_max;
     const size_t mem_n = (size_t)n * bytes, reg_n = (size_t)MP2_NREGS * n;
     uint8_t *mine = mp2_calloc(mem_n + 1, 1);
-    for (uint32_t p = 0; p < n; p++)
-        memcpy(mine + (size_t)p * bytes, pe->pmem + (size_t)p * pe->stride,
-               bytes <= pe->cap ? bytes : pe->cap);
+    pe_gather(pe, 0, n, bytes, mine);
     int ok = 1;
     if (rank != 0) {
         MPI_Send(mine, (int)mem_n, MPI_BYTE, 0, 1, MPI_COMM_WORLD);

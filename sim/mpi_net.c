@@ -447,11 +447,13 @@ static int op_rstx(mp2_sim *s, const mp2_insn *in, unsigned width, uint64_t *cyc
     size_t tot = plan(c);
     exchange(c, tot);
     const size_t nmsg = tot / 3;
-    uint64_t top = 0;
-    for (size_t i = 0; i < tot; i += 3)
-        if ((uint64_t)c->rbuf[i + 1] + width > top)
-            top = (uint64_t)c->rbuf[i + 1] + width;
-    pe_ensure(pe, top);
+    /* the units written into, materialised first */
+    for (size_t i = 0; i < tot; i += 3) {
+        const uint32_t a = c->rbuf[i + 1];
+        if (pe_uniform_unit(pe, a >> MP2_UNIT_SHIFT) ||
+            pe_uniform_unit(pe, (a + width - 1) >> MP2_UNIT_SHIFT))
+            pe_materialise_bytes(pe, a, width);
+    }
     size_t hs = 16;
     while (hs < 4 * nmsg)
         hs *= 2;
@@ -478,7 +480,7 @@ static int op_rstx(mp2_sim *s, const mp2_insn *in, unsigned width, uint64_t *cyc
                 continue;
             }
             *mask |= bit;
-            pe->pmem[(size_t)t * pe->stride + ab] = bytes[b];
+            *pe_byte(pe, t, ab) = bytes[b];
             wtop = ab + 1;
         }
         coll += (uint64_t)lost;
@@ -505,16 +507,10 @@ static int op_rldx(mp2_sim *s, const mp2_insn *in, unsigned width, uint64_t *cyc
     memcpy(tgt, src, (size_t)pe->pes * sizeof *tgt);
     size_t tot = plan(c);
     exchange(c, tot);
-    uint64_t top = 0;
-    for (size_t i = 0; i < tot; i += 2)
-        if ((uint64_t)c->rbuf[i + 1] + width > top)
-            top = (uint64_t)c->rbuf[i + 1] + width;
-    pe_ensure(pe, top);
     c->ybuf = grow(c->ybuf, &c->ycap, tot / 2 + 1, sizeof *c->ybuf);
     for (size_t i = 0; i < tot; i += 2) {
         uint32_t v = 0;
-        memcpy(&v, pe->pmem + (size_t)(c->rbuf[i] - pe->base) * pe->stride + c->rbuf[i + 1],
-               width);
+        pe_read(pe, c->rbuf[i] - pe->base, c->rbuf[i + 1], &v, width);
         c->ybuf[i / 2] = v;
     }
     answer(c, 2);

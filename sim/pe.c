@@ -1,4 +1,3 @@
-#define _DEFAULT_SOURCE /* MAP_ANONYMOUS, madvise */
 /* pe.c — the PE array: plural instructions on structure-of-arrays state.
  *
  * Every PE-unit instruction is split in two.  Its issue part (pe_prepare) does what is the
@@ -13,11 +12,8 @@
  * compiler vectorize both loops even when the destination is also a source (add r1, r1, r2),
  * and when every PE of the range is active the blend is a plain copy. */
 #include <math.h>
-#include <sys/mman.h>
-#include <sys/sysinfo.h>
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 
 #include "mp2/sim.h"
 #include "mp2/util.h"
@@ -28,38 +24,6 @@
 
 enum { CHUNK = 64 };
 
-/* Map zeroed PE memory of `cap` bytes per PE.  An anonymous mapping: pages nobody touches
- * are never backed by host memory (and are zero when first touched, so nothing is cleared
- * here).  The stride is not a power of two (a power-of-two stride puts the same word of
- * every PE in one cache set).  No transparent huge pages: with them, one store per PE would
- * commit every PE's whole memory. */
-size_t pe_stride_for(uint32_t cap)
-{
-    return ((size_t)cap + 63) / 64 * 64 + 64;
-}
-
-uint32_t pe_cap_for(const mp2_machine *m, uint32_t cap)
-{
-    cap = (cap + 255) / 256 * 256;
-    return cap < 256 ? 256 : cap > m->pmem_bytes ? m->pmem_bytes : cap;
-}
-
-static uint8_t *map_pmem(uint32_t pes, uint32_t cap, size_t *stride, size_t *alloc)
-{
-    *stride = pe_stride_for(cap);
-    *alloc = *stride * pes;
-    void *mem = mmap(NULL, *alloc, PROT_READ | PROT_WRITE,
-                     MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
-    if (mem == MAP_FAILED) {
-        mp2_error("internal error: cannot map %zu bytes of PE memory", *alloc);
-        exit(MP2_EXIT_INTERNAL);
-    }
-#ifdef MADV_NOHUGEPAGE
-    madvise(mem, *alloc, MADV_NOHUGEPAGE);
-#endif
-    return mem;
-}
-
 void pe_init(mp2_pe *pe, const mp2_machine *m, uint32_t cap)
 {
     pe_init_range(pe, m, cap, 0, m->pes);
@@ -67,6 +31,7 @@ void pe_init(mp2_pe *pe, const mp2_machine *m, uint32_t cap)
 
 void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t cap, uint32_t base, uint32_t pes)
 {
+    (void)cap; /* units are laid out when first written: nothing depends on the need */
     memset(pe, 0, sizeof *pe);
     pe->pes = pes;
     pe->base = base;
@@ -74,8 +39,13 @@ void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t cap, uint32_t base
     pe->ny = pes / m->nxproc;
     pe->pmem_bytes = m->pmem_bytes;
     pe->reg = mp2_calloc((size_t)MP2_NREGS * pes, sizeof *pe->reg);
-    pe->cap = pe_cap_for(m, cap);
-    pe->pmem = map_pmem(pes, pe->cap, &pe->stride, &pe->pmem_alloc);
+    pe->units = (m->pmem_bytes + MP2_UNIT - 1) / MP2_UNIT;
+    pe->shadow = mp2_calloc((size_t)pe->units * MP2_UNIT + 1, 1);
+    pe->unit = mp2_malloc(((size_t)pe->units + 1) * sizeof *pe->unit);
+    for (uint32_t u = 0; u < pe->units; u++) {
+        pe->unit[u].base = pe->shadow + (size_t)u * MP2_UNIT;
+        pe->unit[u].stride = 0;
+    }
     pe->active = mp2_malloc(pes);
     pe->mask = mp2_malloc((size_t)pes * sizeof *pe->mask);
     for (uint32_t p = 0; p < pes; p++)
@@ -89,8 +59,12 @@ void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t cap, uint32_t base
 void pe_free(mp2_pe *pe)
 {
     free(pe->reg);
-    if (pe->pmem)
-        munmap(pe->pmem, pe->pmem_alloc);
+    if (pe->unit)
+        for (uint32_t u = 0; u < pe->units; u++)
+            if (pe->unit[u].stride)
+                free(pe->unit[u].base);
+    free(pe->unit);
+    free(pe->shadow);
     free(pe->active);
     free(pe->mask);
     free(pe->saved);
@@ -98,58 +72,171 @@ void pe_free(mp2_pe *pe)
     memset(pe, 0, sizeof *pe);
 }
 
-void pe_ensure(mp2_pe *pe, uint64_t end)
+/* ---- PE memory: uniform and materialised units ---- */
+
+void pe_materialise(mp2_pe *pe, uint32_t u)
 {
-    if (end <= pe->cap)
+    MP2_ASSERT(u < pe->units);
+    mp2_memunit *un = &pe->unit[u];
+    if (un->stride)
         return;
-    MP2_ASSERT(end <= pe->pmem_bytes);
-    size_t stride, alloc;
-    uint8_t *mem = map_pmem(pe->pes, pe->pmem_bytes, &stride, &alloc);
-    for (uint32_t p = 0; p < pe->pes; p++)
-        memcpy(mem + (size_t)p * stride, pe->pmem + (size_t)p * pe->stride, pe->cap);
-    munmap(pe->pmem, pe->pmem_alloc);
-    pe->pmem = mem;
-    pe->stride = stride;
-    pe->pmem_alloc = alloc;
-    pe->cap = pe->pmem_bytes;
-}
-
-void pe_populate(mp2_pe *pe, uint32_t bytes)
-{
-#ifdef __linux__
-    /* Back the pages holding bytes [0, bytes) of every PE in one call: faulting them in one
-     * store at a time costs more than writing them. */
-    const size_t len = (pe->pes - 1) * pe->stride + bytes;
-    const size_t page = 4096, n = (len + page - 1) / page * page;
-    madvise(pe->pmem, n < pe->pmem_alloc ? n : pe->pmem_alloc, 23 /* MADV_POPULATE_WRITE */);
-#else
-    (void)pe, (void)bytes;
-#endif
-}
-
-uint8_t *pe_resident(const mp2_pe *pe)
-{
-    /* mincore cannot tell a page never backed (zeros) from one swapped out: only without
-     * swap does "not resident" mean zeros */
-    struct sysinfo si;
-    if (sysconf(_SC_PAGESIZE) != 4096 || sysinfo(&si) != 0 || si.totalswap != 0)
-        return NULL;
-    const size_t pages = (pe->pmem_alloc + 4095) / 4096;
-    uint8_t *v = mp2_malloc(pages);
-    if (mincore(pe->pmem, pe->pmem_alloc, v) != 0) {
-        free(v);
-        return NULL;
+    const uint8_t *sh = pe->shadow + (size_t)u * MP2_UNIT;
+    uint8_t *slab = mp2_malloc((size_t)pe->pes * MP2_UNIT);
+    int zero = 1;
+    for (unsigned i = 0; i < MP2_UNIT; i++)
+        zero &= sh[i] == 0;
+    if (zero) {
+        memset(slab, 0, (size_t)pe->pes * MP2_UNIT);
+    } else {
+        for (uint32_t p = 0; p < pe->pes; p++)
+            memcpy(slab + (size_t)p * MP2_UNIT, sh, MP2_UNIT);
     }
-    return v;
+    un->base = slab;
+    un->stride = MP2_UNIT;
+    pe->slabs++;
+}
+
+void pe_materialise_bytes(mp2_pe *pe, uint32_t a, uint32_t n)
+{
+    if (n == 0)
+        return;
+    MP2_ASSERT((uint64_t)a + n <= (uint64_t)pe->units * MP2_UNIT);
+    for (uint32_t u = a >> MP2_UNIT_SHIFT; u <= (a + n - 1) >> MP2_UNIT_SHIFT; u++)
+        pe_materialise(pe, u);
+}
+
+void pe_materialise_need(mp2_pe *pe, mp2_lane *lx)
+{
+    for (uint32_t i = 0; i < lx->nneed; i++)
+        pe_materialise(pe, lx->need[i]);
+    lx->nneed = 0;
+}
+
+/* Record unit u as one a lane part must have materialised (at most LANE_NEED of them: the
+ * range runs again after these and asks for the rest). */
+static void need_unit(mp2_lane *lx, uint32_t u)
+{
+    for (uint32_t i = 0; i < lx->nneed; i++)
+        if (lx->need[i] == u)
+            return;
+    if (lx->nneed < LANE_NEED)
+        lx->need[lx->nneed++] = u;
+}
+
+void pe_read(const mp2_pe *pe, uint32_t p, uint32_t a, void *dst, size_t n)
+{
+    uint8_t *d = dst;
+    while (n) {
+        size_t k = MP2_UNIT - (a & (MP2_UNIT - 1));
+        k = k < n ? k : n;
+        memcpy(d, pe_byte(pe, p, a), k);
+        d += k;
+        a += (uint32_t)k;
+        n -= k;
+    }
+}
+
+void pe_write(mp2_pe *pe, uint32_t p, uint32_t a, const void *src, size_t n)
+{
+    const uint8_t *s = src;
+    while (n) {
+        size_t k = MP2_UNIT - (a & (MP2_UNIT - 1));
+        k = k < n ? k : n;
+        const uint32_t u = a >> MP2_UNIT_SHIFT;
+        if (pe_uniform_unit(pe, u) && memcmp(pe_byte(pe, p, a), s, k) != 0)
+            pe_materialise(pe, u);
+        if (!pe_uniform_unit(pe, u))
+            memcpy(pe_byte(pe, p, a), s, k);
+        s += k;
+        a += (uint32_t)k;
+        n -= k;
+    }
+}
+
+void pe_write_all(mp2_pe *pe, uint32_t a, const void *src, size_t n)
+{
+    const uint8_t *s = src;
+    while (n) {
+        size_t k = MP2_UNIT - (a & (MP2_UNIT - 1));
+        k = k < n ? k : n;
+        const uint32_t u = a >> MP2_UNIT_SHIFT;
+        if (pe_uniform_unit(pe, u))
+            memcpy(pe->shadow + a, s, k);
+        else
+            for (uint32_t p = 0; p < pe->pes; p++)
+                memcpy(pe_byte(pe, p, a), s, k);
+        s += k;
+        a += (uint32_t)k;
+        n -= k;
+    }
+}
+
+void pe_gather(const mp2_pe *pe, uint32_t p0, uint32_t p1, uint32_t bytes, uint8_t *out)
+{
+    MP2_ASSERT(bytes <= pe->pmem_bytes && p1 <= pe->pes);
+    for (uint32_t a = 0; a < bytes; a += MP2_UNIT) {
+        const uint32_t k = bytes - a < MP2_UNIT ? bytes - a : MP2_UNIT;
+        for (uint32_t p = p0; p < p1; p++)
+            memcpy(out + (size_t)(p - p0) * bytes + a, pe_byte(pe, p, a), k);
+    }
+}
+
+void pe_load_begin(pe_loader *ld, mp2_pe *pe, uint32_t lo, uint32_t hi, uint32_t bytes)
+{
+    MP2_ASSERT(lo <= hi && hi <= pe->pes && bytes <= pe->pmem_bytes);
+    ld->pe = pe;
+    ld->lo = lo;
+    ld->hi = hi;
+    ld->bytes = bytes;
+    /* every PE's bytes [0, bytes) are about to be overwritten: whatever a uniform unit held
+     * there, the first PE's bytes may stand for it */
+    ld->define = lo == 0 && hi == pe->pes;
+}
+
+/* n bytes (within one unit) of PE p at a. */
+static void load_piece(pe_loader *ld, uint32_t p, uint32_t a, const uint8_t *d, uint32_t n)
+{
+    mp2_pe *pe = ld->pe;
+    const uint32_t u = a >> MP2_UNIT_SHIFT;
+    if (pe_uniform_unit(pe, u)) {
+        uint8_t *sh = pe->shadow + a;
+        if (ld->define && p == ld->lo) {
+            memcpy(sh, d, n);
+            return;
+        }
+        if (memcmp(sh, d, n) == 0)
+            return;
+        pe_materialise(pe, u);
+    }
+    memcpy(pe_byte(pe, p, a), d, n);
+}
+
+void pe_load_put(pe_loader *ld, size_t off, const uint8_t *data, size_t n)
+{
+    const uint32_t bytes = ld->bytes;
+    if (bytes == 0)
+        return;
+    MP2_ASSERT(off + n <= (size_t)(ld->hi - ld->lo) * bytes);
+    while (n) {
+        const uint32_t p = ld->lo + (uint32_t)(off / bytes), a = (uint32_t)(off % bytes);
+        uint32_t k = MP2_UNIT - (a & (MP2_UNIT - 1));
+        if (k > bytes - a)
+            k = bytes - a;
+        if (k > n)
+            k = (uint32_t)n;
+        load_piece(ld, p, a, data, k);
+        data += k;
+        off += k;
+        n -= k;
+    }
 }
 
 void pe_load_image(mp2_pe *pe, const uint8_t *data, uint32_t pes, uint32_t bytes)
 {
-    pe_ensure(pe, bytes);
     MP2_ASSERT(pes <= pe->pes && bytes <= pe->pmem_bytes);
-    pe_populate(pe, bytes);
-    for (uint32_t p = 0; p < pes; p++)
-        memcpy(pe->pmem + (size_t)p * pe->stride, data + (size_t)p * bytes, bytes);
+    pe_loader ld;
+    pe_load_begin(&ld, pe, 0, pes, bytes);
+    pe_load_put(&ld, 0, data, (size_t)pes * bytes);
 }
 
 /* m[p] = EXPR for every PE p of [p0, p1), with e = m[p] and x = X[p], counting the active
@@ -474,65 +561,118 @@ static uint32_t first_active(const mp2_pe *pe)
     return pe->pes;
 }
 
+/* A store's bytes into PE p at a, the units it writes into materialised (the slow path of
+ * an access that straddles two units). */
+static void put_bytes(mp2_pe *pe, uint32_t p, uint32_t a, uint32_t v, unsigned width)
+{
+    uint8_t b[4];
+    memcpy(b, &v, sizeof b);
+    for (unsigned i = 0; i < width; i++)
+        *pe_byte(pe, p, a + i) = b[i];
+}
+
+static uint32_t get_bytes(const mp2_pe *pe, uint32_t p, uint32_t a, unsigned width)
+{
+    uint32_t v = 0;
+    pe_read(pe, p, a, &v, width);
+    return v;
+}
+
 /* Direct access: the same address (bent->val, checked at issue) on every active PE. */
-static int direct(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1, unsigned width,
-                  int store)
+static int direct(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1, mp2_lane *lx,
+                  unsigned width, int store)
 {
     const uint32_t addr = bent->val, top = addr + width;
+    const uint32_t u0 = addr >> MP2_UNIT_SHIFT, u1 = (top - 1) >> MP2_UNIT_SHIFT;
     uint32_t *R = pe_col(pe, bent->in->a[0]);
-    uint8_t *mem = pe->pmem + addr;
-    const size_t S = pe->stride;
     const uint32_t *M = pe->mask;
     uint32_t *hw = pe->hw;
+    if (store && (pe_uniform_unit(pe, u0) || pe_uniform_unit(pe, u1))) {
+        if (p0 == 0 && p1 == pe->pes && lx->nact == pe->pes) {
+            /* every PE of the array: one value stays uniform */
+            uint32_t v = bent->usrc ? bent->uval : R[0];
+            int same = 1;
+            for (uint32_t p = 0; p < p1 && same && !bent->usrc; p++)
+                same = ((R[p] ^ v) & (0xffffffffu >> (32 - 8 * width))) == 0;
+            if (same) {
+                pe_write_all(pe, addr, &v, width);
+                for (uint32_t p = p0; p < p1; p++)
+                    hw[p] = hw[p] < top ? top : hw[p];
+                return 0;
+            }
+        }
+        if (pe_uniform_unit(pe, u0))
+            need_unit(lx, u0);
+        if (pe_uniform_unit(pe, u1))
+            need_unit(lx, u1);
+        return LANE_GROW;
+    }
     /* One loop per width and direction: each access is a single load or store. */
 #define DIR_LOOP(BODY)                                                                        \
     for (uint32_t p = p0; p < p1; p++) {                                                      \
         if (!M[p])                                                                            \
             continue;                                                                         \
-        uint8_t *q = mem + (size_t)p * S;                                                     \
         BODY;                                                                                 \
         if (hw[p] < top)                                                                      \
             hw[p] = top;                                                                      \
     }
+    if (pe_straddles(addr, width)) {
+        if (store)
+            DIR_LOOP(put_bytes(pe, p, addr, bent->usrc ? bent->uval : R[p], width))
+        else
+            DIR_LOOP(R[p] = get_bytes(pe, p, addr, width))
+        return 0;
+    }
+    const mp2_memunit *un = &pe->unit[u0];
+    uint8_t *mem = un->base + (addr & (MP2_UNIT - 1));
+    if (!store && un->stride == 0) {
+        /* a uniform unit: one value for every PE */
+        uint32_t v = 0;
+        memcpy(&v, mem, width);
+        DIR_LOOP(R[p] = v)
+        return 0;
+    }
+#define Q (mem + (size_t)p * MP2_UNIT)
     if (store && bent->usrc) {
         /* the value is the same on every PE */
         const uint32_t v = bent->uval;
         switch (width) {
-        case 1: DIR_LOOP(*q = (uint8_t)v) break;
-        case 2: DIR_LOOP(uint16_t h = (uint16_t)v; memcpy(q, &h, 2)) break;
-        default: DIR_LOOP(memcpy(q, &v, 4)) break;
+        case 1: DIR_LOOP(*Q = (uint8_t)v) break;
+        case 2: DIR_LOOP(uint16_t h = (uint16_t)v; memcpy(Q, &h, 2)) break;
+        default: DIR_LOOP(memcpy(Q, &v, 4)) break;
         }
     } else if (store) {
         switch (width) {
-        case 1: DIR_LOOP(*q = (uint8_t)R[p]) break;
-        case 2: DIR_LOOP(uint16_t v = (uint16_t)R[p]; memcpy(q, &v, 2)) break;
-        default: DIR_LOOP(memcpy(q, &R[p], 4)) break;
+        case 1: DIR_LOOP(*Q = (uint8_t)R[p]) break;
+        case 2: DIR_LOOP(uint16_t v = (uint16_t)R[p]; memcpy(Q, &v, 2)) break;
+        default: DIR_LOOP(memcpy(Q, &R[p], 4)) break;
         }
     } else {
         switch (width) {
-        case 1: DIR_LOOP(R[p] = *q) break;
-        case 2: DIR_LOOP(uint16_t v; memcpy(&v, q, 2); R[p] = v) break;
-        default: DIR_LOOP(memcpy(&R[p], q, 4)) break;
+        case 1: DIR_LOOP(R[p] = *Q) break;
+        case 2: DIR_LOOP(uint16_t v; memcpy(&v, Q, 2); R[p] = v) break;
+        default: DIR_LOOP(memcpy(&R[p], Q, 4)) break;
         }
     }
+#undef Q
 #undef DIR_LOOP
     return 0;
 }
 
 /* Indirect access: each active PE at rA + imm.  The first active PE of the range whose
- * address is outside PE memory makes it a LANE_FAULT (nothing done); an address beyond the
- * host layout a LANE_GROW (nothing done; lx->grow_top says how far). */
+ * address is outside PE memory makes it a LANE_FAULT (nothing done); a store into a uniform
+ * unit a LANE_GROW (nothing done; lx->need says which units). */
 static int indirect(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1,
                     mp2_lane *lx, unsigned width, int store)
 {
     if (bent->uaddr)
-        return direct(pe, bent, p0, p1, width, store); /* checked at issue */
+        return direct(pe, bent, p0, p1, lx, width, store); /* checked at issue */
     const mp2_insn *in = bent->in;
     const uint32_t B = pe->pmem_bytes;
     const uint32_t *A = pe_col(pe, in->a[1]);
     const uint32_t *M = pe->mask;
     const uint32_t imm = in->imm;
-    uint64_t top = 0;
+    const mp2_memunit *U = pe->unit;
     for (uint32_t p = p0; p < p1; p++) {
         uint64_t end = (uint64_t)(uint32_t)(A[p] + imm) + width;
         if (M[p] && end > B) {
@@ -541,51 +681,70 @@ static int indirect(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1,
             lx->fwidth = width;
             return LANE_FAULT;
         }
-        top = M[p] && end > top ? end : top;
     }
-    if (top > pe->cap) {
-        lx->grow_top = top;
-        return LANE_GROW;
+    if (store) {
+        for (uint32_t p = p0; p < p1 && lx->nneed < LANE_NEED; p++) {
+            if (!M[p])
+                continue;
+            const uint32_t a = A[p] + imm, u0 = a >> MP2_UNIT_SHIFT;
+            const uint32_t u1 = (a + width - 1) >> MP2_UNIT_SHIFT;
+            if (U[u0].stride == 0)
+                need_unit(lx, u0);
+            if (U[u1].stride == 0)
+                need_unit(lx, u1);
+        }
+        if (lx->nneed)
+            return LANE_GROW;
     }
     uint32_t *R = pe_col(pe, in->a[0]);
     /* One loop per width and direction, so each access is a single load or store, with the
-     * memory of PE p + AHEAD prefetched: the accesses of different PEs are independent and
-     * miss the host caches. */
+     * memory of PE p + AHEAD prefetched when its unit is materialised: the accesses of
+     * different PEs are independent and miss the host caches. */
     enum { AHEAD = 32 };
-    uint8_t *base = pe->pmem;
-    const size_t S = pe->stride;
+    const uint32_t units = pe->units;
     uint32_t *hw = pe->hw;
-#define IND_LOOP(RW, BODY)                                                                    \
+#define IND_LOOP(RW, BODY, SLOW)                                                              \
     for (uint32_t p = p0; p < p1; p++) {                                                      \
-        if (p + AHEAD < p1)                                                                   \
-            __builtin_prefetch(base + (size_t)(p + AHEAD) * S + (uint32_t)(A[p + AHEAD] + imm), \
-                               RW);                                                           \
+        if (p + AHEAD < p1) {                                                                 \
+            const uint32_t an = A[p + AHEAD] + imm, ui = an >> MP2_UNIT_SHIFT;                \
+            if (ui < units && U[ui].stride)                                                   \
+                __builtin_prefetch(U[ui].base + (size_t)(p + AHEAD) * MP2_UNIT +              \
+                                       (an & (MP2_UNIT - 1)), RW);                            \
+        }                                                                                     \
         if (!M[p])                                                                            \
             continue;                                                                         \
-        uint32_t addr = A[p] + imm;                                                           \
-        uint8_t *q = base + (size_t)p * S + addr;                                             \
-        BODY;                                                                                 \
+        const uint32_t addr = A[p] + imm;                                                     \
+        if (width > 1 && pe_straddles(addr, width)) {                                         \
+            SLOW;                                                                             \
+        } else {                                                                              \
+            const mp2_memunit *un = &U[addr >> MP2_UNIT_SHIFT];                                  \
+            uint8_t *q = un->base + (size_t)p * un->stride + (addr & (MP2_UNIT - 1));         \
+            BODY;                                                                             \
+        }                                                                                     \
         if (hw[p] < addr + width)                                                             \
             hw[p] = addr + width;                                                             \
     }
     if (store && bent->usrc) {
         const uint32_t v = bent->uval;
         switch (width) {
-        case 1: IND_LOOP(1, *q = (uint8_t)v) break;
-        case 2: IND_LOOP(1, uint16_t h = (uint16_t)v; memcpy(q, &h, 2)) break;
-        default: IND_LOOP(1, memcpy(q, &v, 4)) break;
+        case 1: IND_LOOP(1, *q = (uint8_t)v, (void)0) break;
+        case 2: IND_LOOP(1, uint16_t h = (uint16_t)v; memcpy(q, &h, 2),
+                         put_bytes(pe, p, addr, v, 2)) break;
+        default: IND_LOOP(1, memcpy(q, &v, 4), put_bytes(pe, p, addr, v, 4)) break;
         }
     } else if (store) {
         switch (width) {
-        case 1: IND_LOOP(1, *q = (uint8_t)R[p]) break;
-        case 2: IND_LOOP(1, uint16_t v = (uint16_t)R[p]; memcpy(q, &v, 2)) break;
-        default: IND_LOOP(1, memcpy(q, &R[p], 4)) break;
+        case 1: IND_LOOP(1, *q = (uint8_t)R[p], (void)0) break;
+        case 2: IND_LOOP(1, uint16_t v = (uint16_t)R[p]; memcpy(q, &v, 2),
+                         put_bytes(pe, p, addr, R[p], 2)) break;
+        default: IND_LOOP(1, memcpy(q, &R[p], 4), put_bytes(pe, p, addr, R[p], 4)) break;
         }
     } else {
         switch (width) {
-        case 1: IND_LOOP(0, R[p] = *q) break;
-        case 2: IND_LOOP(0, uint16_t v; memcpy(&v, q, 2); R[p] = v) break;
-        default: IND_LOOP(0, memcpy(&R[p], q, 4)) break;
+        case 1: IND_LOOP(0, R[p] = *q, (void)0) break;
+        case 2: IND_LOOP(0, uint16_t v; memcpy(&v, q, 2); R[p] = v,
+                         R[p] = get_bytes(pe, p, addr, 2)) break;
+        default: IND_LOOP(0, memcpy(&R[p], q, 4), R[p] = get_bytes(pe, p, addr, 4)) break;
         }
     }
 #undef IND_LOOP
@@ -593,11 +752,7 @@ static int indirect(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1,
 }
 
 #define MEM(name, kind, width, store)                                                         \
-    KERNEL(name)                                                                              \
-    {                                                                                         \
-        (void)lx;                                                                             \
-        return direct(pe, bent, p0, p1, width, store);                                        \
-    }
+    KERNEL(name) { return direct(pe, bent, p0, p1, lx, width, store); }
 #define MEMX(name, width, store)                                                              \
     KERNEL(name) { return indirect(pe, bent, p0, p1, lx, width, store); }
 MEM(ld8, direct, 1, 0)
@@ -691,6 +846,17 @@ static unsigned direct_width(mp2_opcode op)
     }
 }
 
+/* Bytes an indirect (ldx/stx) instruction accesses; 0 for every other one. */
+static unsigned mem_x_width(mp2_opcode op)
+{
+    switch (op) {
+    case OP_ldx8: case OP_stx8: return 1;
+    case OP_ldx16: case OP_stx16: return 2;
+    case OP_ldx32: case OP_stx32: return 4;
+    default: return 0;
+    }
+}
+
 int pe_prepare(mp2_sim *s, const mp2_insn *in, mp2_bent *b)
 {
     mp2_pe *pe = &s->pe;
@@ -711,7 +877,6 @@ int pe_prepare(mp2_sim *s, const mp2_insn *in, mp2_bent *b)
         b->val = s->acu.s[in->a[1]] + in->imm;
         if ((uint64_t)b->val + width > pe->pmem_bytes)
             return 1; /* faults unless no PE is active: decided on the whole array */
-        pe_ensure(pe, (uint64_t)b->val + width);
         return 0;
     }
     case OP_if:
@@ -757,6 +922,14 @@ int pe_kernel(mp2_pe *pe, const mp2_bent *b, uint32_t p0, uint32_t p1, mp2_lane 
     case BENT_SETV:
         lx->div0 += b->div0 ? lx->nact : 0;
         return k_li(pe, b, p0, p1, lx); /* rD = val where E */
+    case BENT_HW: {
+        const uint32_t top = b->val + direct_width((mp2_opcode)b->in->op) +
+                             mem_x_width((mp2_opcode)b->in->op);
+        for (uint32_t p = p0; p < p1; p++)
+            if (pe->mask[p] && pe->hw[p] < top)
+                pe->hw[p] = top;
+        return 0;
+    }
     default:
         break;
     }
@@ -828,8 +1001,8 @@ int pe_exec_full(mp2_sim *s, const mp2_bent *b)
     mp2_lane lx = {0};
     lx.nact = pe->nactive;
     int rc = pe_kernel(pe, b, 0, pe->pes, &lx);
-    if (rc == LANE_GROW) {
-        pe_ensure(pe, lx.grow_top);
+    while (rc == LANE_GROW) {
+        pe_materialise_need(pe, &lx);
         rc = pe_kernel(pe, b, 0, pe->pes, &lx);
     }
     if (rc == LANE_FAULT)
@@ -919,21 +1092,10 @@ static int remote_mem(mp2_sim *s, const mp2_insn *in, unsigned width, int store,
     uint32_t bad = 0;
     int kind = 0;
     const uint32_t *target = pe_col(pe, in->a[1]), *addr = pe_col(pe, in->a[2]);
-    const uint8_t *act = pe_active(pe);
-    uint64_t top = 0;
-    for (uint32_t p = 0; p < pe->pes; p++) {
-        uint64_t end = (uint64_t)(uint32_t)(addr[p] + in->imm) + width;
-        if (act[p] && end > top)
-            top = end;
-    }
-    if (top <= pe->pmem_bytes)
-        pe_ensure(pe, top); /* beyond: the router reports the fault */
-    int rc = store ? rtr_store(s->net, pe->pmem, pe->pmem_bytes, pe->stride, pe->hw, width, target, addr,
-                               in->imm, pe_col(pe, in->a[0]), pe_active(pe), &c, &bad, &kind,
-                               &s->st.net)
-                   : rtr_load(s->net, pe->pmem, pe->pmem_bytes, pe->stride, width, pe_col(pe, in->a[0]),
-                              target, addr, in->imm, pe_active(pe), &c, &bad, &kind,
-                              &s->st.net);
+    int rc = store ? rtr_store(s->net, pe, width, target, addr, in->imm, pe_col(pe, in->a[0]),
+                               pe_active(pe), &c, &bad, &kind, &s->st.net)
+                   : rtr_load(s->net, pe, width, pe_col(pe, in->a[0]), target, addr, in->imm,
+                              pe_active(pe), &c, &bad, &kind, &s->st.net);
     if (rc != 0) {
         if (kind == 1)
             return route_fault(s, bad, target, store ? "store to" : "load from");

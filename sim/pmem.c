@@ -1136,6 +1136,12 @@ int trace_place_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
     return load_checked(p, pe_lo, pe_hi, NULL, place, ctx);
 }
 
+int trace_stream_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
+                            pmem_sink sink, void *ctx)
+{
+    return load_checked(p, pe_lo, pe_hi, sink, NULL, ctx);
+}
+
 char *trace_resolve(const mp2_program *p, const char *file)
 {
     const char *slash = strrchr(p->path, '/');

@@ -15,6 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "mp2/pe.h"
 #include "mp2/util.h"
 #include "net_internal.h"
 
@@ -450,14 +451,25 @@ static uint8_t *written_bytes(mp2_net *n, uint32_t pe, uint32_t word)
     return &n->hbytes[h];
 }
 
-int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uint32_t *hw, unsigned width,
+int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
               const uint32_t *dest, const uint32_t *addr, uint32_t imm, const uint32_t *val,
               const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
               mp2_netstats *st)
 {
     const mp2_machine *m = n->m;
+    const uint32_t pmem_bytes = pe->pmem_bytes;
+    uint32_t *hw = pe->hw;
     if (check_mem(n, pmem_bytes, width, dest, addr, imm, active, bad_pe, bad_kind) != 0)
         return -1;
+    /* the units written into, materialised first (the values are read below, after this) */
+    for (uint32_t p = 0; p < m->pes; p++) {
+        if (!active[p])
+            continue;
+        const uint32_t a = addr[p] + imm;
+        if (pe_uniform_unit(pe, a >> MP2_UNIT_SHIFT) ||
+            pe_uniform_unit(pe, (a + width - 1) >> MP2_UNIT_SHIFT))
+            pe_materialise_bytes(pe, a, width);
+    }
     if (++n->hepoch == 0) {
         memset(n->htag, 0, n->hsize * sizeof *n->htag);
         n->hepoch = 1;
@@ -492,13 +504,13 @@ int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uin
         uint8_t bytes[4];
         memcpy(bytes, &v, sizeof bytes);
         MP2_ASSERT(width <= sizeof bytes);
-        uint8_t *dst = pmem + (size_t)t * stride;
         if (tcnt[t] == 1) {
-            if (width == 4)
-                memcpy(dst + a, bytes, 4);
+            if (!pe_straddles(a, width))
+                memcpy(pe_byte(pe, t, a), bytes, width);
             else
-                memcpy(dst + a, bytes, width);
-            if (hw && hw[t] < a + width)
+                for (unsigned k = 0; k < width; k++)
+                    *pe_byte(pe, t, a + k) = bytes[k];
+            if (hw[t] < a + width)
                 hw[t] = a + width;
             continue;
         }
@@ -518,14 +530,14 @@ int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uin
             *mask |= bits;
             for (unsigned k = 0; k < span; k++)
                 if (won & (1u << (first + k))) {
-                    dst[ab + k] = bytes[b + k];
+                    *pe_byte(pe, t, ab + k) = bytes[b + k];
                     top = ab + k + 1;
                 }
             b += span;
         }
         if (lost && st)
             st->router_collisions++;
-        if (hw && hw[t] < top)
+        if (hw[t] < top)
             hw[t] = top;
     }
     uint64_t rounds = route_rounds(n, dest, active, st);
@@ -533,13 +545,13 @@ int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uin
     return 0;
 }
 
-int rtr_load(mp2_net *n, const uint8_t *pmem, uint32_t pmem_bytes, size_t stride,
-             unsigned width,
+int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
              uint32_t *dst, const uint32_t *src, const uint32_t *addr, uint32_t imm,
              const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
              mp2_netstats *st)
 {
     const mp2_machine *m = n->m;
+    const uint32_t pmem_bytes = pe->pmem_bytes;
     if (check_mem(n, pmem_bytes, width, src, addr, imm, active, bad_pe, bad_kind) != 0)
         return -1;
     /* dst may alias src or addr: snapshot the targets and addresses first. */
@@ -550,7 +562,11 @@ int rtr_load(mp2_net *n, const uint8_t *pmem, uint32_t pmem_bytes, size_t stride
         if (!active[p])
             continue;
         uint32_t v = 0;
-        memcpy(&v, pmem + (size_t)n->tmp[p] * stride + n->tmp2[p] + imm, width);
+        const uint32_t a = n->tmp2[p] + imm;
+        if (!pe_straddles(a, width))
+            memcpy(&v, pe_byte(pe, n->tmp[p], a), width);
+        else
+            pe_read(pe, n->tmp[p], a, &v, width);
         dst[p] = v;
         words++;
     }

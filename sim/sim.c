@@ -82,22 +82,19 @@ int sim_check_program(const mp2_machine *m, const mp2_program *p)
     return 0;
 }
 
-/* Where byte `off` of the PE-major image goes in PE memory, and how many follow it there. */
-static uint8_t *image_place(void *ctx, size_t off, size_t *room)
+/* The image's bytes as they are decoded, into PE memory. */
+static void image_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
 {
-    mp2_sim *s = ctx;
-    const uint32_t bytes = s->prog->pmem.bytes;
-    size_t pe = off / bytes, a = off % bytes;
-    *room = bytes - a;
-    return s->pe.pmem + pe * s->pe.stride + a;
+    pe_load_put(ctx, off, data, n);
 }
 
 int sim_stream_image(mp2_sim *s)
 {
     const mp2_program *p = s->prog;
-    MP2_ASSERT(p->pmem.present && p->pmem.pes == s->pe.pes && p->pmem.bytes <= s->pe.cap);
-    pe_populate(&s->pe, p->pmem.bytes);
-    if (trace_place_pmem(p, image_place, s) != 0)
+    MP2_ASSERT(p->pmem.present && p->pmem.pes == s->pe.pes && p->pmem.bytes <= s->pe.pmem_bytes);
+    pe_loader ld;
+    pe_load_begin(&ld, &s->pe, 0, s->pe.pes, p->pmem.bytes);
+    if (trace_stream_pmem(p, image_sink, &ld) != 0)
         return -1;
     s->st.pmem_image_bytes = p->pmem.bytes;
     return 0;
@@ -142,8 +139,11 @@ static int init_part(mp2_sim *s, const mp2_machine *m, const mp2_program *p,
         cap = img->bytes;
     if (!img && p->pmem.present && p->pmem.bytes > cap)
         cap = p->pmem.bytes; /* streamed in by sim_stream_image */
-    const uint32_t laid_cap = pe_cap_for(m, cap);
-    const uint64_t laid = pe_stride_for(laid_cap);
+    /* the most PE memory can take: every unit of the declared bytes materialised (rounded
+     * up as a host layout would be) */
+    uint32_t laid_cap = (cap + 255) / 256 * 256;
+    laid_cap = laid_cap < 256 ? 256 : laid_cap > m->pmem_bytes ? m->pmem_bytes : laid_cap;
+    const uint64_t laid = ((uint64_t)laid_cap + 63) / 64 * 64 + 64;
     long pages = sysconf(_SC_PHYS_PAGES), psize = sysconf(_SC_PAGESIZE);
     uint64_t need = (uint64_t)pes * (laid + 4ull * MP2_NREGS * 2 + 16);
     if (pages > 0 && psize > 0 && need > (uint64_t)pages * (uint64_t)psize)
@@ -641,7 +641,6 @@ uint8_t *sim_frame(mp2_sim *s, uint32_t *w, uint32_t *h)
     uint8_t *pix = mp2_malloc((size_t)o->width * o->height);
     uint32_t px = o->type == PIX_F32 ? 4 : 1;
     uint32_t sx = o->stride_x ? o->stride_x : 1, sy = o->stride_y ? o->stride_y : 1;
-    pe_ensure(&s->pe, o->addr + (uint64_t)o->tile_w * o->tile_h * px);
     for (uint32_t y = 0; y < o->height; y++)
         for (uint32_t x = 0; x < o->width; x++) {
             uint32_t p = (y / o->tile_h) * sy * s->pe.nx + (x / o->tile_w) * sx;
@@ -651,13 +650,12 @@ uint8_t *sim_frame(mp2_sim *s, uint32_t *w, uint32_t *h)
             }
             p -= s->pe.base;
             size_t a = o->addr + ((size_t)(y % o->tile_h) * o->tile_w + x % o->tile_w) * px;
-            const uint8_t *q = s->pe.pmem + (size_t)p * s->pe.stride + a;
             uint8_t v;
             if (o->type == PIX_U8) {
-                v = *q;
+                v = *pe_byte(&s->pe, p, (uint32_t)a);
             } else {
                 float f;
-                memcpy(&f, q, sizeof f);
+                pe_read(&s->pe, p, (uint32_t)a, &f, sizeof f);
                 f = f != f ? 0.0f : f < 0.0f ? 0.0f : f > 1.0f ? 1.0f : f;
                 v = (uint8_t)(255.0f * f + 0.5f);
             }
@@ -681,11 +679,25 @@ static uint32_t end_bytes(const mp2_sim *s)
 int sim_dump(mp2_sim *s, const char *path, int compress)
 {
     const mp2_pe *pe = &s->pe;
-    uint8_t *resident = pe_resident(pe);
-    int rc = pmem_write_from(path, pe->pes, end_bytes(s), pe->pmem, pe->stride, resident,
-                             pe->reg, s->acu.s, compress);
-    free(resident);
-    return rc;
+    const uint32_t bytes = end_bytes(s);
+    pmem_writer *w = pmem_writer_open(path, pe->pes, bytes, 1, compress, 0);
+    if (!w)
+        return -1;
+    /* a chunk of PEs at a time, gathered from the units */
+    const uint32_t blk = pmem_writer_chunk_pes(w);
+    uint8_t *buf = mp2_malloc((size_t)blk * bytes + 1);
+    int rc = 0;
+    for (uint32_t p0 = 0; p0 < pe->pes && rc == 0; p0 += blk) {
+        const uint32_t p1 = pe->pes - p0 < blk ? pe->pes : p0 + blk;
+        pe_gather(pe, p0, p1, bytes, buf);
+        rc = pmem_writer_put(w, p0, p1, buf, bytes, NULL, pe->reg + p0, 1, pe->pes);
+    }
+    free(buf);
+    if (rc != 0) {
+        pmem_writer_abort(w);
+        return -1;
+    }
+    return pmem_writer_close(w, s->acu.s);
 }
 
 void sim_end_state(mp2_sim *s, mp2_pmem_image *img)
@@ -695,8 +707,7 @@ void sim_end_state(mp2_sim *s, mp2_pmem_image *img)
     img->pes = pe->pes;
     img->bytes = bytes;
     img->data = mp2_malloc((size_t)pe->pes * bytes + 1);
-    for (uint32_t p = 0; p < pe->pes; p++)
-        memcpy(img->data + (size_t)p * bytes, pe->pmem + (size_t)p * pe->stride, bytes);
+    pe_gather(pe, 0, pe->pes, bytes, img->data);
     img->regs = mp2_malloc((size_t)pe->pes * MP2_NREGS * sizeof *img->regs);
     for (uint32_t r = 0; r < MP2_NREGS; r++)
         for (uint32_t p = 0; p < pe->pes; p++)

@@ -323,7 +323,8 @@ static void test_memory(void **state)
                        "    halt\n";
     assert_int_equal(simtest_text(&t, &m, text), 0);
     for (uint32_t p = 0; p < 1024; p++) {
-        const uint8_t *mem = t.s.pe.pmem + (size_t)p * t.s.pe.stride;
+        static uint8_t mem[12288];
+        pe_gather(&t.s.pe, p, p + 1, sizeof mem, mem);
         uint32_t w;
         memcpy(&w, mem + 100, 4);
         assert_int_equal(w, p < 10 ? (p | 0x01000000u) : p);

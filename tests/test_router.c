@@ -11,6 +11,7 @@
 #include <string.h>
 
 #include "mp2/net.h"
+#include "mp2/pe.h"
 #include "mp2/util.h"
 #include "testutil.h"
 
@@ -322,8 +323,11 @@ static void test_store_overlap(void **state)
     (void)state;
     rig r;
     rig_init(&r, 32, 32);
-    uint32_t bytes = 64, *addr = mp2_calloc(r.m.pes, 4), *hw = mp2_calloc(r.m.pes, 4);
-    uint8_t *mem = mp2_calloc((size_t)r.m.pes * bytes, 1);
+    uint32_t *addr = mp2_calloc(r.m.pes, 4);
+    mp2_pe pe;
+    pe_init(&pe, &r.m, 0);
+    const uint32_t *hw = pe.hw;
+    uint8_t mem7[16], mem8[16];
     for (uint32_t p = 0; p < r.m.pes; p++)
         r.act[p] = 0;
     r.act[1] = r.act[3] = r.act[9] = r.act[12] = 1;
@@ -341,24 +345,26 @@ static void test_store_overlap(void **state)
     uint64_t cyc;
     uint32_t bad;
     int kind;
-    assert_int_equal(rtr_store(r.n, mem, bytes, bytes, hw, 4, r.dest, addr, 0, r.val, r.act,
-                               &cyc, &bad, &kind, &st), 0);
+    assert_int_equal(rtr_store(r.n, &pe, 4, r.dest, addr, 0, r.val, r.act, &cyc, &bad, &kind,
+                               &st), 0);
     static const uint8_t want[10] = {0x11, 0x11, 0x11, 0x11, 0x22, 0x33, 0x33, 0x33, 0x33, 0};
-    assert_memory_equal(mem + 7 * bytes, want, sizeof want);
-    assert_int_equal(mem[8 * bytes + 1], 0x44);
+    pe_read(&pe, 7, 0, mem7, sizeof mem7);
+    pe_read(&pe, 8, 0, mem8, sizeof mem8);
+    assert_memory_equal(mem7, want, sizeof want);
+    assert_int_equal(mem8[1], 0x44);
     assert_int_equal(st.router_collisions, 1);
     assert_int_equal(hw[7], 9);
     /* the same address: the lower sender wins every byte, the higher one counts */
     addr[9] = 5;
     memset(&st, 0, sizeof st);
-    assert_int_equal(rtr_store(r.n, mem, bytes, bytes, hw, 4, r.dest, addr, 0, r.val, r.act,
-                               &cyc, &bad, &kind, &st), 0);
-    assert_memory_equal(mem + 7 * bytes + 5, "\x33\x33\x33\x33", 4);
-    assert_int_equal(mem[7 * bytes + 4], 0x22); /* from before: nobody wrote it this time */
+    assert_int_equal(rtr_store(r.n, &pe, 4, r.dest, addr, 0, r.val, r.act, &cyc, &bad, &kind,
+                               &st), 0);
+    pe_read(&pe, 7, 0, mem7, sizeof mem7);
+    assert_memory_equal(mem7 + 5, "\x33\x33\x33\x33", 4);
+    assert_int_equal(mem7[4], 0x22); /* from before: nobody wrote it this time */
     assert_int_equal(st.router_collisions, 1);
     free(addr);
-    free(hw);
-    free(mem);
+    pe_free(&pe);
     rig_free(&r);
 }
 

@@ -64,17 +64,17 @@ int rtr_fetch(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint32_t *sr
  * bytes, the higher one writes only the bytes nobody lower wrote, and each sender that lost
  * at least one byte counts one collision.  Faults, writing
  * nothing: *bad_kind 1 = destination PE out of range, 2 = address outside PE memory; *bad_pe
- * is the sender.  hw[] (per-PE high-water marks) is raised at the destinations.  PE p's
- * memory starts at pmem + p * stride. */
-int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uint32_t *hw, unsigned width,
+ * is the sender.  The destinations' high-water marks (pe->hw) are raised; the units the
+ * stores write into are materialised first. */
+struct mp2_pe;
+int rtr_store(mp2_net *n, struct mp2_pe *pe, unsigned width,
               const uint32_t *dest, const uint32_t *addr, uint32_t imm, const uint32_t *val,
               const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
               mp2_netstats *st);
 
 /* Router load from PE memory: every active PE p sets dst[p] to the `width` bytes (zero-
  * extended) at addr[p] + imm in PE src[p]'s memory.  Same faults as rtr_store. */
-int rtr_load(mp2_net *n, const uint8_t *pmem, uint32_t pmem_bytes, size_t stride,
-             unsigned width,
+int rtr_load(mp2_net *n, const struct mp2_pe *pe, unsigned width,
              uint32_t *dst, const uint32_t *src, const uint32_t *addr, uint32_t imm,
              const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
              mp2_netstats *st);

@@ -12,6 +12,14 @@
 /* The enable stack is MP2_ENABLE_DEPTH levels deep: one saved mask column per level. */
 enum { MP2_ENABLE_DEPTH = 64 };
 
+/* Bytes per unit of PE memory (a power of two). */
+enum { MP2_UNIT_SHIFT = 6, MP2_UNIT = 1 << MP2_UNIT_SHIFT };
+
+typedef struct mp2_memunit {
+    uint8_t *base;         /* the slab, or the unit's bytes in the shadow */
+    uint32_t stride;       /* MP2_UNIT when materialised, 0 when uniform */
+} mp2_memunit;
+
 typedef struct mp2_pe {
     uint32_t pes;          /* number of PEs held here */
     uint32_t base;         /* machine number of PE 0 held here (0 unless the array is split
@@ -19,13 +27,16 @@ typedef struct mp2_pe {
     uint32_t nx, ny;       /* grid: PE p sits at column p % nx, row p / nx */
     uint32_t pmem_bytes;   /* bytes of PMEM per PE */
     uint32_t *reg;         /* register columns: r of PE p at reg[r * pes + p] */
-    uint32_t cap;          /* bytes per PE laid out on the host so far (<= pmem_bytes): the
-                              trace's declared need; grown to pmem_bytes by pe_ensure the first
-                              time a program goes beyond it */
-    size_t stride;         /* host bytes between two PEs' memories: cap plus one cache line,
-                              so that PEs do not alias in the host caches */
-    uint8_t *pmem;         /* PE-major memory: byte a of PE p at pmem[p * stride + a] */
-    size_t pmem_alloc;     /* bytes mapped for pmem */
+    /* PE memory in units of MP2_UNIT bytes (byte a in unit a / MP2_UNIT).  A unit is either
+     * uniform, every PE holding the same bytes, kept once in shadow (no per-PE storage), or
+     * materialised: a slab of pes x MP2_UNIT bytes, byte a of PE p at
+     * slab[p * MP2_UNIT + a % MP2_UNIT].  unit[u] says where byte a of PE p is for both:
+     * unit[u].base + p * unit[u].stride + a % MP2_UNIT (stride 0: the shadow).  Every unit
+     * starts uniform with zeros. */
+    uint32_t units;        /* pmem_bytes / MP2_UNIT rounded up */
+    uint32_t slabs;        /* units materialised */
+    uint8_t *shadow;       /* units x MP2_UNIT bytes: what every PE holds in a uniform unit */
+    struct mp2_memunit *unit;
     uint32_t *mask;        /* E-bit per PE as a word, 0 or 0xffffffff (what plural ops blend
                               with) */
     uint8_t *active;       /* the same as 0/1 bytes (what the networks read); refreshed from
@@ -46,6 +57,8 @@ enum {
     BENT_SETV, /* the instruction, its result val the same on every PE: rD = val where E */
     BENT_FILL, /* not an instruction: register reg = val on every PE (a uniform register's
                   column written out; in is NULL) */
+    BENT_HW,   /* a store already done at issue (into the shadow): the lanes only raise the
+                  high-water marks of active PEs to val + its width */
 };
 
 /* One plural PE-unit instruction as issued: what pe_prepare resolved from the ACU. */
@@ -69,13 +82,18 @@ typedef struct mp2_bent {
 typedef struct mp2_lane {
     uint32_t nact;         /* active PEs of the range (kept current by the enable ops) */
     uint32_t fpe, faddr, fwidth; /* LANE_FAULT: the PE, address and width */
-    uint64_t grow_top;     /* LANE_GROW: bytes per PE the host layout must reach */
+    uint32_t nneed;        /* LANE_GROW: units to materialise first, need[0..nneed) */
+    uint32_t need[8];
     uint64_t div0;         /* integer divisions by zero in active PEs */
 } mp2_lane;
-enum { LANE_FAULT = 1, LANE_GROW = 2 };
+enum { LANE_FAULT = 1, LANE_GROW = 2, LANE_NEED = 8 };
 
 /* Run the lane part of b on PEs [p0, p1), whose active count is lx->nact: 0, LANE_FAULT or
- * LANE_GROW (then the range is untouched). */
+ * LANE_GROW (then the range is untouched: it would write into the uniform units lx->need,
+ * which pe_materialise_need must materialise before the range is run again).  A lane part
+ * never changes which units are uniform, so ranges may run on several threads at once; a
+ * store of one value to one address on every PE writes the shadow, but only when [p0, p1)
+ * is the whole array. */
 int pe_kernel(mp2_pe *pe, const mp2_bent *b, uint32_t p0, uint32_t p1, mp2_lane *lx);
 /* Active PEs in [p0, p1). */
 uint32_t pe_count_active(const mp2_pe *pe, uint32_t p0, uint32_t p1);
@@ -87,26 +105,59 @@ int pe_is_elementwise(mp2_opcode op);
  * *div0 1 if it divides by zero. */
 uint32_t pe_uniform_value(const mp2_bent *b, const uint32_t *val, uint64_t *div0);
 
-/* Allocate for machine m; every PE active, registers and memory zero. */
+/* Allocate for machine m; every PE active, registers and memory zero (cap: unused, the
+ * bytes per PE the trace declares). */
 void pe_init(mp2_pe *pe, const mp2_machine *m, uint32_t cap);
 /* The same for the pes PEs from machine PE base on (whole rows). */
 void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t cap, uint32_t base, uint32_t pes);
-/* The bytes per PE pe_init lays out for a declared need of cap, and the host bytes per PE
- * of PE memory that takes (its stride). */
-uint32_t pe_cap_for(const mp2_machine *m, uint32_t cap);
-size_t pe_stride_for(uint32_t cap);
-/* Make bytes [0, end) of every PE's memory addressable on the host (end <= pmem_bytes). */
-void pe_ensure(mp2_pe *pe, uint64_t end);
 void pe_free(mp2_pe *pe);
 /* Register column r. */
 static inline uint32_t *pe_col(mp2_pe *pe, unsigned r) { return pe->reg + (size_t)r * pe->pes; }
-/* One byte per 4 KiB page of pmem, bit 0 set where the page is backed (malloc'd; NULL when
- * the host cannot tell, e.g. when it has swap). */
-uint8_t *pe_resident(const mp2_pe *pe);
-/* Back bytes [0, bytes) of every PE's memory with host pages now (a hint; the image that
- * follows overwrites them). */
-void pe_populate(mp2_pe *pe, uint32_t bytes);
-/* Copy an initial memory image in (bytes per PE may be less than pmem_bytes). */
+
+/* ---- PE memory ----
+ * Where byte a of PE p is (a < pmem_bytes); the bytes after it up to the end of its unit
+ * follow it.  Through it only reads, or writes into a materialised unit. */
+static inline uint8_t *pe_byte(const mp2_pe *pe, uint32_t p, uint32_t a)
+{
+    const mp2_memunit *u = &pe->unit[a >> MP2_UNIT_SHIFT];
+    return u->base + (size_t)p * u->stride + (a & (MP2_UNIT - 1));
+}
+static inline int pe_uniform_unit(const mp2_pe *pe, uint32_t u) { return pe->unit[u].stride == 0; }
+/* An access of width bytes at a crosses from one unit into the next. */
+static inline int pe_straddles(uint32_t a, unsigned width)
+{
+    return (a & (MP2_UNIT - 1)) + width > MP2_UNIT;
+}
+/* n bytes of PE p from address a (a + n <= pmem_bytes). */
+void pe_read(const mp2_pe *pe, uint32_t p, uint32_t a, void *dst, size_t n);
+/* The same into PE p's memory, materialising the uniform units it writes into where the
+ * bytes differ from the shadow's. */
+void pe_write(mp2_pe *pe, uint32_t p, uint32_t a, const void *src, size_t n);
+/* The same bytes at a on every PE (into the shadow where a unit is uniform). */
+void pe_write_all(mp2_pe *pe, uint32_t a, const void *src, size_t n);
+/* Materialise unit u (every PE's copy filled from the shadow); nothing if it is already. */
+void pe_materialise(mp2_pe *pe, uint32_t u);
+/* Materialise the units holding bytes [a, a + n). */
+void pe_materialise_bytes(mp2_pe *pe, uint32_t a, uint32_t n);
+/* Materialise the units a lane part asked for (LANE_GROW). */
+void pe_materialise_need(mp2_pe *pe, mp2_lane *lx);
+/* PEs [p0, p1)'s bytes [0, bytes) PE-major into out ((p1 - p0) x bytes). */
+void pe_gather(const mp2_pe *pe, uint32_t p0, uint32_t p1, uint32_t bytes, uint8_t *out);
+
+/* Loading an initial memory image: the bytes of PEs [lo, hi) (relative to this array) in
+ * PE-major order of `bytes` per PE, delivered in pieces at increasing offsets.  A unit stays
+ * uniform while every PE so far holds the shadow's bytes in it; when the image covers every
+ * PE of the array, the first PE's bytes become the shadow. */
+typedef struct pe_loader {
+    mp2_pe *pe;
+    uint32_t lo, hi, bytes;
+    int define;            /* the first PE's bytes define the shadow */
+} pe_loader;
+void pe_load_begin(pe_loader *ld, mp2_pe *pe, uint32_t lo, uint32_t hi, uint32_t bytes);
+/* Bytes [off, off + n) of the image (off counted from PE lo's first byte). */
+void pe_load_put(pe_loader *ld, size_t off, const uint8_t *data, size_t n);
+/* Copy a whole image in: pes PEs (from PE 0) of bytes each (bytes may be less than
+ * pmem_bytes). */
 void pe_load_image(mp2_pe *pe, const uint8_t *data, uint32_t pes, uint32_t bytes);
 /* Recount nactive after mask changed (marks active[] stale). */
 void pe_update_mask(mp2_pe *pe);

@@ -214,6 +214,11 @@ int trace_place_pmem(const mp2_program *p, pmem_place place, void *ctx);
  * rest skipped.  0 <= pe_lo < pe_hi <= the directive's PE count.  0 or -1. */
 int trace_place_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
                            pmem_place place, void *ctx);
+/* trace_stream_pmem for PEs [pe_lo, pe_hi) only: sink gets offsets relative to PE pe_lo's
+ * first byte, in increasing order (only the chunks of a chunked image that hold these PEs
+ * are read). */
+int trace_stream_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
+                            pmem_sink sink, void *ctx);
 /* Parse an image held in memory (path is used in messages only). */
 int pmem_parse(const uint8_t *file, size_t n, const char *path, mp2_pmem_image *img);
 /* Write an image atomically, chunked (MP2_PMEM_RAW, _ZLIB or _ZSTD; | MP2_PMEM_SINGLE for
