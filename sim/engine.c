@@ -71,7 +71,12 @@ struct mp2_engine {
     uint8_t ust[MP2_NREGS];
     uint32_t uval[MP2_NREGS];
     uint8_t full[MP2_ENABLE_DEPTH + 1];
-    uint32_t nmem;        /* held entries that read or write PE memory in the lanes */
+    /* PE memory the held entries access: nind indirect accesses (any address), and the
+     * units direct ones access (umark[u] == epoch) */
+    uint32_t nind;
+    uint32_t epoch;
+    uint32_t *umark;
+    uint32_t nmark;
 };
 
 enum { U_NONE, U_VALID, U_LAZY };
@@ -265,6 +270,7 @@ void eng_free(struct mp2_engine *e)
     free(e->cyc);
     free(e->act);
     free(e->ch);
+    free(e->umark);
     free(e);
 }
 
@@ -290,17 +296,61 @@ int eng_flushing(const mp2_sim *s) { return s->eng && s->eng->flushing; }
 
 static int run_batch(mp2_sim *s);
 
-/* A load or store of PE memory (ld, st, ldx, stx). */
-static int is_mem(const mp2_bent *b)
+/* Bytes a load or store of PE memory (ld, st, ldx, stx) accesses; 0 for anything else. */
+static unsigned access_width(const mp2_bent *b)
 {
     if (b->kind != BENT_OP)
         return 0;
     switch (b->in->op) {
-    case OP_ld8: case OP_ld16: case OP_ld32: case OP_st8: case OP_st16: case OP_st32:
-    case OP_ldx8: case OP_ldx16: case OP_ldx32: case OP_stx8: case OP_stx16: case OP_stx32:
-        return 1;
-    default:
+    case OP_ld8: case OP_st8: case OP_ldx8: case OP_stx8: return 1;
+    case OP_ld16: case OP_st16: case OP_ldx16: case OP_stx16: return 2;
+    case OP_ld32: case OP_st32: case OP_ldx32: case OP_stx32: return 4;
+    default: return 0;
+    }
+}
+
+/* Note the PE memory held entry b accesses. */
+static void note_access(struct mp2_engine *e, const mp2_pe *pe, const mp2_bent *b)
+{
+    const unsigned width = access_width(b);
+    if (!width)
+        return;
+    const int dir = b->uaddr || b->in->op == OP_ld8 || b->in->op == OP_ld16 ||
+                    b->in->op == OP_ld32 || b->in->op == OP_st8 || b->in->op == OP_st16 ||
+                    b->in->op == OP_st32;
+    if (!dir || (uint64_t)b->val + width > pe->pmem_bytes) {
+        e->nind++;
+        return;
+    }
+    if (e->nmark != pe->units) {
+        free(e->umark);
+        e->nmark = pe->units;
+        e->umark = mp2_calloc(e->nmark, sizeof *e->umark);
+        e->epoch = 1;
+    }
+    e->umark[b->val >> MP2_UNIT_SHIFT] = e->epoch;
+    e->umark[(b->val + width - 1) >> MP2_UNIT_SHIFT] = e->epoch;
+}
+
+/* No held entry may access bytes [a, a + width) of PE memory. */
+static int untouched(const struct mp2_engine *e, uint32_t a, unsigned width)
+{
+    if (e->nind)
         return 0;
+    if (!e->umark)
+        return 1;
+    return e->umark[a >> MP2_UNIT_SHIFT] != e->epoch &&
+           e->umark[(a + width - 1) >> MP2_UNIT_SHIFT] != e->epoch;
+}
+
+/* A new batch: nothing held accesses PE memory. */
+static void forget_accesses(struct mp2_engine *e)
+{
+    e->nind = 0;
+    if (++e->epoch == 0) {
+        if (e->umark)
+            memset(e->umark, 0, e->nmark * sizeof *e->umark);
+        e->epoch = 1;
     }
 }
 
@@ -323,19 +373,20 @@ static int push(mp2_sim *s, const mp2_bent *b, uint64_t cycles)
     e->b[e->n] = *b;
     e->cyc[e->n] = cycles;
     e->n++;
-    e->nmem += (uint32_t)is_mem(b);
+    note_access(e, &s->pe, b);
     return 0;
 }
 
 /* A store b of one value (usrc) to one address (b->val) of `width` bytes, under E-bits set on
- * every PE: when the bytes lie in uniform units and no held entry reads or writes PE memory
- * (so no earlier entry can see the difference), it is done now, into the shadow, and held as
+ * every PE: when the bytes lie in uniform units and no held entry reads or writes them (so no
+ * earlier entry can see the difference), it is done now, into the shadow, and held as
  * BENT_HW (the lanes raise the high-water marks).  Otherwise an ordinary entry. */
 static int push_store(mp2_sim *s, mp2_bent *b, uint64_t cycles, int full, unsigned width)
 {
     struct mp2_engine *e = s->eng;
     mp2_pe *pe = &s->pe;
-    if (full && b->usrc && e->nmem == 0 && (uint64_t)b->val + width <= pe->pmem_bytes &&
+    if (full && b->usrc && (uint64_t)b->val + width <= pe->pmem_bytes &&
+        untouched(e, b->val, width) &&
         pe_uniform_unit(pe, b->val >> MP2_UNIT_SHIFT) &&
         pe_uniform_unit(pe, (b->val + width - 1) >> MP2_UNIT_SHIFT)) {
         pe_write_all(pe, b->val, &b->uval, width);
@@ -613,7 +664,7 @@ static int run_batch(mp2_sim *s)
     }
     const uint32_t n = e->n;
     e->n = 0;
-    e->nmem = 0;
+    forget_accesses(e);
     if (kg < n) {
         e->counts_valid = 0;
         e->flushing = 1;

@@ -81,16 +81,15 @@ void pe_materialise(mp2_pe *pe, uint32_t u)
     if (un->stride)
         return;
     const uint8_t *sh = pe->shadow + (size_t)u * MP2_UNIT;
-    uint8_t *slab = mp2_malloc((size_t)pe->pes * MP2_UNIT);
     int zero = 1;
     for (unsigned i = 0; i < MP2_UNIT; i++)
         zero &= sh[i] == 0;
-    if (zero) {
-        memset(slab, 0, (size_t)pe->pes * MP2_UNIT);
-    } else {
+    /* zeros: calloc's fresh pages are zero already (backed only where written) */
+    uint8_t *slab = zero ? mp2_calloc((size_t)pe->pes, MP2_UNIT)
+                         : mp2_malloc((size_t)pe->pes * MP2_UNIT);
+    if (!zero)
         for (uint32_t p = 0; p < pe->pes; p++)
             memcpy(slab + (size_t)p * MP2_UNIT, sh, MP2_UNIT);
-    }
     un->base = slab;
     un->stride = MP2_UNIT;
     pe->slabs++;
@@ -673,13 +672,23 @@ static int indirect(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1,
     const uint32_t *M = pe->mask;
     const uint32_t imm = in->imm;
     const mp2_memunit *U = pe->unit;
-    for (uint32_t p = p0; p < p1; p++) {
-        uint64_t end = (uint64_t)(uint32_t)(A[p] + imm) + width;
-        if (M[p] && end > B) {
-            lx->fpe = p;
-            lx->faddr = A[p] + imm;
-            lx->fwidth = width;
-            return LANE_FAULT;
+    /* any active PE outside PE memory? (a loop without exits: it vectorizes) */
+    uint32_t bad = B < width ? 1 : 0;
+    const uint32_t lim = B - width;
+    for (uint32_t p = p0; p < p1 && !bad; p += CHUNK) {
+        const uint32_t q1 = p + CHUNK < p1 ? p + CHUNK : p1;
+        for (uint32_t q = p; q < q1; q++)
+            bad |= M[q] & (0u - (uint32_t)(A[q] + imm > lim));
+    }
+    if (bad) {
+        for (uint32_t p = p0; p < p1; p++) {
+            uint64_t end = (uint64_t)(uint32_t)(A[p] + imm) + width;
+            if (M[p] && end > B) {
+                lx->fpe = p;
+                lx->faddr = A[p] + imm;
+                lx->fwidth = width;
+                return LANE_FAULT;
+            }
         }
     }
     if (store) {

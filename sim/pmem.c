@@ -373,9 +373,10 @@ static int chunked_open(const psrc *s, const char *path, chunked *c)
 }
 
 /* Decode chunk k into out (chunk_raw_bytes of it), checking its CRC; in is scratch space of
- * max_stored bytes (unused when the image is held in memory). */
+ * max_stored bytes (unused when the image is held in memory).  *crc_mem: the CRC-32 of its
+ * memory part (what the whole-image CRC is combined from). */
 static int chunk_decode(const psrc *s, const char *path, const chunked *c, uint32_t k,
-                        uint8_t *out, uint8_t *in)
+                        uint8_t *out, uint8_t *in, uint32_t *crc_mem, ZSTD_DCtx *zd)
 {
     const uint8_t *e = c->index + (size_t)k * MP2_PMEM2_ENTRY;
     uint64_t off = rd64(e);
@@ -402,7 +403,8 @@ static int chunk_decode(const psrc *s, const char *path, const chunked *c, uint3
             inflateEnd(&z);
         }
     } else if (c->flags & MP2_PMEM_F_ZSTD) {
-        size_t r = ZSTD_decompress(out, raw, src, st);
+        size_t r = zd ? ZSTD_decompressDCtx(zd, out, raw, src, st)
+                      : ZSTD_decompress(out, raw, src, st);
         if (ZSTD_isError(r))
             why = ZSTD_getErrorName(r);
         else if (r != raw)
@@ -413,7 +415,11 @@ static int chunk_decode(const psrc *s, const char *path, const chunked *c, uint3
     if (why)
         return mp2_error("%s: chunk %u (PEs %u..%u): corrupt compressed data (%s)", path, k, lo,
                          lo + n - 1, why);
-    uint32_t crc = (uint32_t)crc_more(crc32(0L, Z_NULL, 0), out, raw);
+    /* one pass: the memory part's CRC, then on over the registers to the chunk's */
+    const size_t mem = (size_t)n * c->bytes;
+    const uLong cm = crc_more(crc32(0L, Z_NULL, 0), out, mem);
+    uint32_t crc = (uint32_t)crc_more(cm, out + mem, raw - mem);
+    *crc_mem = (uint32_t)cm;
     if (crc != rd32(e + 16))
         return mp2_error("%s: chunk %u (PEs %u..%u): checksum mismatch: data has CRC-32 "
                          "0x%08x, index says 0x%08x", path, k, lo, lo + n - 1, crc,
@@ -434,12 +440,14 @@ static int chunked_read(const psrc *s, const char *path, const chunked *c, uint3
     uint8_t *out = mp2_malloc(chunk_raw_bytes(c->cpes, c->bytes, c->flags));
     uint8_t *in = s->mem ? NULL : mp2_malloc(c->max_stored ? c->max_stored : 1);
     uLong crc = crc32(0L, Z_NULL, 0);
+    ZSTD_DCtx *zd = (c->flags & MP2_PMEM_F_ZSTD) ? ZSTD_createDCtx() : NULL;
     int rc = 0;
     for (uint32_t k = lo / c->cpes; rc == 0 && k < c->nchunks && k * c->cpes < hi; k++) {
-        rc = chunk_decode(s, path, c, k, out, in);
+        uint32_t cm = 0;
+        rc = chunk_decode(s, path, c, k, out, in, &cm, zd);
         if (rc == 0) {
             uint32_t n = chunk_count(c, k);
-            crc = crc_more(crc, out, (size_t)n * c->bytes);
+            crc = crc32_combine(crc, cm, (z_off_t)((size_t)n * c->bytes));
             fn(ctx, k * c->cpes, n, out,
                (c->flags & MP2_PMEM_F_REGS) ? out + (size_t)n * c->bytes : NULL);
         }
@@ -447,6 +455,7 @@ static int chunked_read(const psrc *s, const char *path, const chunked *c, uint3
     if (rc == 0 && lo == 0 && hi == c->pes && (uint32_t)crc != c->crc_mem)
         rc = mp2_error("%s: checksum mismatch: memory has CRC-32 0x%08x, header says 0x%08x",
                        path, (uint32_t)crc, c->crc_mem);
+    ZSTD_freeDCtx(zd);
     free(out);
     free(in);
     return rc;

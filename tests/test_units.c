@@ -1,0 +1,353 @@
+/* test_units.c — PE memory in units (mp2/pe.h): a unit every PE holds the same bytes of is
+ * kept once (uniform), any other is materialised.  Each program runs on the plain
+ * interpreter and on the blocked engine (one thread, and two threads with small ranges);
+ * every PE's memory, registers and high-water mark must come out the same, and where a unit
+ * must have been materialised (or must have stayed uniform) the test says so.  Also: image
+ * loading (a unit differing only on the last PE, pieces split anywhere, an image of fewer PEs
+ * than the array) and a router store into a uniform unit.  Machine: tests/data/core-1k.cfg
+ * (1024 PEs, 64 KB of PMEM). */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <stdio.h>
+
+#include "simtest.h"
+#include "testutil.h"
+
+enum { MODES = 3, PES = 1024 };
+
+/* Run text in mode k (0 plain, 1 engine on one thread, 2 engine on two threads, 64-PE
+ * ranges); the run must halt. */
+static void run_mode(simtest *t, const mp2_machine *m, const char *text, int k)
+{
+    memset(t, 0, sizeof *t);
+    t->m = *m;
+    if (trace_parse(&t->p, "test.trace", text, strlen(text)) != 0)
+        fail_msg("cannot parse test program");
+    if (sim_init(&t->s, &t->m, &t->p, NULL, 0) != 0)
+        fail_msg("sim_init failed");
+    mp2_engine_opts eo = {k == 0, k == 2 ? 2u : 1u, k == 2 ? 64u : 0u};
+    sim_set_engine(&t->s, &eo);
+    t->rc = sim_run(&t->s);
+    if (t->rc != 0)
+        fail_msg("mode %d: run failed: %s", k, t->s.fault);
+}
+
+static uint32_t word(const mp2_pe *pe, uint32_t p, uint32_t a)
+{
+    uint32_t v = 0;
+    pe_read(pe, p, a, &v, 4);
+    return v;
+}
+
+/* A uniform store, then one of a different value on each PE into the same unit: the unit
+ * is materialised with the uniform value on every PE kept; the next unit stays uniform. */
+static void test_uniform_then_plural_store(void **state)
+{
+    (void)state;
+    mp2_machine m;
+    core_machine(&m);
+    const char *text = ".mp2trace 1\n"
+                       "    li r1, 7\n"
+                       "    sli s0, 128\n"
+                       "    st32 r1, s0, 0\n"   /* [128] = 7 on every PE: the shadow */
+                       "    ld32 r4, s0, 0\n"   /* 7, read from the shadow */
+                       "    iproc r0\n"
+                       "    st32 r0, s0, 4\n"   /* [132] = p: unit 2 materialised */
+                       "    ld32 r2, s0, 0\n"
+                       "    ld32 r3, s0, 4\n"
+                       "    st32 r1, s0, 64\n"  /* [192] = 7: unit 3 stays uniform */
+                       "    halt\n";
+    for (int k = 0; k < MODES; k++) {
+        simtest t;
+        run_mode(&t, &m, text, k);
+        const mp2_pe *pe = &t.s.pe;
+        assert_false(pe_uniform_unit(pe, 128 / MP2_UNIT));
+        assert_true(pe_uniform_unit(pe, 192 / MP2_UNIT));
+        assert_true(pe_uniform_unit(pe, 0));
+        for (uint32_t p = 0; p < PES; p++) {
+            assert_int_equal(word(pe, p, 128), 7);
+            assert_int_equal(word(pe, p, 132), p);
+            assert_int_equal(word(pe, p, 192), 7);
+            assert_int_equal(reg(&t, 2, p), 7);
+            assert_int_equal(reg(&t, 3, p), p);
+            assert_int_equal(reg(&t, 4, p), 7);
+            assert_int_equal(pe->hw[p], 196);
+        }
+        simtest_free(&t);
+    }
+}
+
+/* Uniform stores the engine does at issue (into the shadow) must not overtake a held load of
+ * the same bytes, direct or indirect. */
+static void test_issue_order(void **state)
+{
+    (void)state;
+    mp2_machine m;
+    core_machine(&m);
+    const char *text = ".mp2trace 1\n"
+                       "    li r1, 4\n"
+                       "    sli s0, 640\n"
+                       "    st32 r1, s0, 0\n"
+                       "    ld32 r2, s0, 0\n"    /* 4 */
+                       "    li r3, 8\n"
+                       "    st32 r3, s0, 0\n"
+                       "    ld32 r4, s0, 0\n"    /* 8 */
+                       "    iproc r0\n"
+                       "    andi r7, r0, 0\n"    /* 0 on every PE, not known uniform */
+                       "    st32 r1, s0, 64\n"
+                       "    ldx32 r5, r7, 704\n" /* 4 */
+                       "    st32 r3, s0, 64\n"
+                       "    ldx32 r6, r7, 704\n" /* 8 */
+                       "    halt\n";
+    for (int k = 0; k < MODES; k++) {
+        simtest t;
+        run_mode(&t, &m, text, k);
+        for (uint32_t p = 0; p < PES; p++) {
+            assert_int_equal(reg(&t, 2, p), 4);
+            assert_int_equal(reg(&t, 4, p), 8);
+            assert_int_equal(reg(&t, 5, p), 4);
+            assert_int_equal(reg(&t, 6, p), 8);
+            assert_int_equal(word(&t.s.pe, p, 640), 8);
+            assert_int_equal(word(&t.s.pe, p, 704), 8);
+        }
+        simtest_free(&t);
+    }
+}
+
+/* Accesses across a unit boundary: direct and indirect, stores and loads, uniform and not
+ * (unaligned accesses are allowed). */
+static void test_straddling(void **state)
+{
+    (void)state;
+    mp2_machine m;
+    core_machine(&m);
+    char text[2048];
+    snprintf(text, sizeof text,
+             ".mp2trace 1\n"
+             "    li r7, 0x11223344\n"
+             "    sli s1, %u\n"
+             "    st32 r7, s1, 0\n"       /* 4U - 2.. on every PE: both units stay uniform */
+             "    ld16 r8, s1, 1\n"
+             "    iproc r0\n"
+             "    sli s0, %u\n"
+             "    st32 r0, s0, 0\n"       /* bytes 62..65 = p */
+             "    ld32 r1, s0, 0\n"
+             "    ld16 r2, s0, 1\n"       /* bytes 63..64 */
+             "    andi r3, r0, 3\n"
+             "    addi r3, r3, %u\n"      /* 125..128: some cross 127 | 128 */
+             "    addi r4, r0, 1000\n"
+             "    stx32 r4, r3, 0\n"
+             "    ldx32 r5, r3, 0\n"
+             "    ldx16 r6, r3, 2\n"
+             "    halt\n",
+             4 * MP2_UNIT - 2, MP2_UNIT - 2, 2 * MP2_UNIT - 3);
+    for (int k = 0; k < MODES; k++) {
+        simtest t;
+        run_mode(&t, &m, text, k);
+        const mp2_pe *pe = &t.s.pe;
+        assert_false(pe_uniform_unit(pe, 0));
+        assert_false(pe_uniform_unit(pe, 1));
+        assert_false(pe_uniform_unit(pe, 2));
+        assert_true(pe_uniform_unit(pe, 3));
+        assert_true(pe_uniform_unit(pe, 4));
+        for (uint32_t p = 0; p < PES; p++) {
+            const uint32_t a = 2 * MP2_UNIT - 3 + (p & 3);
+            assert_int_equal(word(pe, p, MP2_UNIT - 2), p);
+            assert_int_equal(reg(&t, 1, p), p);
+            assert_int_equal(reg(&t, 2, p), (p >> 8) & 0xffff);
+            assert_int_equal(word(pe, p, a), p + 1000);
+            assert_int_equal(reg(&t, 5, p), p + 1000);
+            assert_int_equal(reg(&t, 6, p), ((p + 1000) >> 16) & 0xffff);
+            assert_int_equal(word(pe, p, 4 * MP2_UNIT - 2), 0x11223344u);
+            assert_int_equal(reg(&t, 8, p), 0x2233);
+        }
+        simtest_free(&t);
+    }
+}
+
+/* One value to one address, but not on every PE: the unit is materialised (the PEs left out
+ * keep the old bytes). */
+static void test_partial_mask_store(void **state)
+{
+    (void)state;
+    mp2_machine m;
+    core_machine(&m);
+    const char *text = ".mp2trace 1\n"
+                       "    li r2, 9\n"
+                       "    sli s0, 256\n"
+                       "    st32 r2, s0, 4\n"   /* [260] = 9 everywhere */
+                       "    iproc r0\n"
+                       "    lti r1, r0, 5\n"
+                       "    li r3, 6\n"
+                       "    if r1\n"
+                       "        st32 r3, s0, 0\n"  /* [256] = 6 on PEs 0..4 only */
+                       "    endif\n"
+                       "    ld32 r4, s0, 0\n"
+                       "    ld32 r5, s0, 4\n"
+                       "    halt\n";
+    for (int k = 0; k < MODES; k++) {
+        simtest t;
+        run_mode(&t, &m, text, k);
+        const mp2_pe *pe = &t.s.pe;
+        assert_false(pe_uniform_unit(pe, 256 / MP2_UNIT));
+        for (uint32_t p = 0; p < PES; p++) {
+            assert_int_equal(word(pe, p, 256), p < 5 ? 6 : 0);
+            assert_int_equal(reg(&t, 4, p), p < 5 ? 6 : 0);
+            assert_int_equal(word(pe, p, 260), 9);
+            assert_int_equal(reg(&t, 5, p), 9);
+            assert_int_equal(pe->hw[p], 264);
+        }
+        simtest_free(&t);
+    }
+}
+
+/* An indirect load whose PEs read from a uniform unit (even PEs) and a materialised one (odd
+ * PEs) at once; an indirect store into the uniform one materialises it. */
+static void test_indirect_mixed(void **state)
+{
+    (void)state;
+    mp2_machine m;
+    core_machine(&m);
+    char text[2048];
+    snprintf(text, sizeof text,
+             ".mp2trace 1\n"
+             "    li r1, 5\n"
+             "    sli s0, 512\n"
+             "    st32 r1, s0, 0\n"        /* [512] = 5: uniform */
+             "    iproc r0\n"
+             "    st32 r0, s0, %u\n"       /* [512 + U] = p: materialised */
+             "    andi r2, r0, 1\n"
+             "    muli r2, r2, %u\n"
+             "    ldx32 r3, r2, 512\n"     /* even PEs the uniform unit, odd the other */
+             "    ldx8 r4, r2, 513\n"
+             "    gti r5, r0, 1000\n"
+             "    if r5\n"
+             "        stx32 r0, r2, 1024\n"   /* PEs 1001.. into units of 1024 and 1024 + U */
+             "    endif\n"
+             "    halt\n",
+             MP2_UNIT, MP2_UNIT);
+    for (int k = 0; k < MODES; k++) {
+        simtest t;
+        run_mode(&t, &m, text, k);
+        const mp2_pe *pe = &t.s.pe;
+        assert_true(pe_uniform_unit(pe, 512 / MP2_UNIT));
+        assert_false(pe_uniform_unit(pe, 512 / MP2_UNIT + 1));
+        assert_false(pe_uniform_unit(pe, 1024 / MP2_UNIT));
+        assert_false(pe_uniform_unit(pe, 1024 / MP2_UNIT + 1));
+        for (uint32_t p = 0; p < PES; p++) {
+            assert_int_equal(reg(&t, 3, p), (p & 1) ? p : 5);
+            assert_int_equal(reg(&t, 4, p), (p & 1) ? (p >> 8) & 0xff : 0);
+            const uint32_t a = 1024 + (p & 1) * MP2_UNIT;
+            assert_int_equal(word(pe, p, a), p > 1000 ? p : 0);
+            assert_int_equal(pe->hw[p], p > 1000 ? a + 4 : 512 + MP2_UNIT + 4);
+        }
+        simtest_free(&t);
+    }
+}
+
+/* Image loading: every PE the same except the last one, in one unit; pieces delivered in
+ * odd sizes; an image of fewer PEs than the array (the rest stays zero). */
+static void test_image_units(void **state)
+{
+    (void)state;
+    mp2_machine m;
+    core_machine(&m);
+    const uint32_t bytes = 3 * MP2_UNIT + 10;
+    uint8_t *img = mp2_malloc((size_t)PES * bytes);
+    for (uint32_t p = 0; p < PES; p++)
+        for (uint32_t a = 0; a < bytes; a++)
+            img[(size_t)p * bytes + a] = (uint8_t)(a * 7 + 1);
+    img[(size_t)(PES - 1) * bytes + MP2_UNIT + 5] ^= 0x80; /* only the last PE differs */
+    for (int form = 0; form < 3; form++) {
+        mp2_pe pe;
+        pe_init(&pe, &m, 0);
+        const uint32_t n = form == 2 ? PES / 2 : PES;
+        if (form == 0) {
+            pe_load_image(&pe, img, n, bytes);
+        } else {
+            pe_loader ld;
+            pe_load_begin(&ld, &pe, 0, n, bytes);
+            for (size_t at = 0; at < (size_t)n * bytes; at += 37)
+                pe_load_put(&ld, at, img + at, (size_t)n * bytes - at < 37 ? (size_t)n * bytes - at : 37);
+        }
+        /* the whole array: the first PE's bytes are the shadow, only unit 1 differs (on the
+         * last PE); half of it: every unit the image writes differs from the zeros */
+        assert_int_equal(pe_uniform_unit(&pe, 0), form != 2);
+        assert_false(pe_uniform_unit(&pe, 1));
+        assert_int_equal(pe_uniform_unit(&pe, 2), form != 2);
+        assert_true(pe_uniform_unit(&pe, 4));
+        for (uint32_t p = 0; p < PES; p++) {
+            uint8_t row[4 * MP2_UNIT];
+            pe_read(&pe, p, 0, row, sizeof row);
+            if (form == 2 && p >= n) {
+                /* not in the image: zeros (the first PE does not define the shadow) */
+                for (uint32_t a = 0; a < sizeof row; a++)
+                    assert_int_equal(row[a], 0);
+                continue;
+            }
+            assert_memory_equal(row, img + (size_t)p * bytes, bytes);
+            for (uint32_t a = bytes; a < sizeof row; a++)
+                assert_int_equal(row[a], 0);
+        }
+        pe_free(&pe);
+    }
+    free(img);
+}
+
+/* A router store into a uniform unit materialises it; a router load reads both kinds. */
+static void test_router_store_uniform(void **state)
+{
+    (void)state;
+    mp2_machine m;
+    core_machine(&m);
+    for (int k = 0; k < MODES; k++) {
+        simtest t;
+        run_mode(&t, &m,
+                 ".mp2trace 1\n"
+                 "    li r1, 3\n"
+                 "    sli s0, 320\n"
+                 "    st32 r1, s0, 0\n"
+                 "    iproc r0\n"
+                 "    lti r2, r0, 4\n"
+                 "    addi r3, r0, 7\n"      /* PE p sends to PE p + 7 (mod 1024) */
+                 "    andi r3, r3, 1023\n"
+                 "    li r4, 320\n"
+                 "    addi r5, r0, 100\n"
+                 "    if r2\n"
+                 "        rstx32 r5, r3, r4, 4\n"   /* [324] of the target = p + 100 */
+                 "    endif\n"
+                 "    rldx32 r6, r3, r4, 4\n"       /* the target's [324] */
+                 "    rldx32 r7, r3, r4, 0\n"       /* the target's [320]: 3 */
+                 "    halt\n",
+                 k);
+        const mp2_pe *pe = &t.s.pe;
+        assert_false(pe_uniform_unit(pe, 320 / MP2_UNIT));
+        for (uint32_t p = 0; p < PES; p++) {
+            const uint32_t from = (p + PES - 7) % PES;
+            assert_int_equal(word(pe, p, 320), 3);
+            assert_int_equal(word(pe, p, 324), from < 4 ? from + 100 : 0);
+            assert_int_equal(reg(&t, 6, p), p < 4 ? p + 100 : 0);
+            assert_int_equal(reg(&t, 7, p), 3);
+            assert_int_equal(pe->hw[p], from < 4 ? 328 : 324);
+        }
+        simtest_free(&t);
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_uniform_then_plural_store),
+        cmocka_unit_test(test_issue_order),
+        cmocka_unit_test(test_straddling),
+        cmocka_unit_test(test_partial_mask_store),
+        cmocka_unit_test(test_indirect_mixed),
+        cmocka_unit_test(test_image_units),
+        cmocka_unit_test(test_router_store_uniform),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
