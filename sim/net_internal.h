@@ -17,14 +17,20 @@ struct mp2_net {
     uint32_t *qhead, *qlen;  /* per source port: first index into queue, pending count */
     uint32_t *port_busy;
     uint32_t *port;       /* router port (cluster) of every PE, computed once */  /* router: round in which a destination port was last claimed */
-    uint64_t *hkey;       /* router stores: open-addressing set of (PE, aligned word) written */
-    uint8_t *hbytes;      /* the bytes of that word written so far (4-bit mask) */
-    uint32_t *htag;       /* epoch of each slot */
+    struct rtr_hslot *hslot; /* router stores: open-addressing set of (PE, aligned word)
+                                written, one slot in one place (a look-up is one cache miss) */
     uint32_t hsize;       /* slots, a power of two >= 4 pes (a message touches <= 2 words) */
     uint32_t hepoch;
     struct rtr_arb *arb;  /* router arbitration scratch (router.c), made on first use */
     float *fbuf;          /* reductions: f32 tree */
     uint8_t *fhave;
+};
+
+/* A slot of the router stores' set: in use this operation when tag == hepoch. */
+struct rtr_hslot {
+    uint32_t tag;
+    uint32_t pe, word;
+    uint32_t bytes;       /* the bytes of that word written so far (4-bit mask) */
 };
 
 void rtr_free_scratch(mp2_net *n);

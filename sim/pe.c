@@ -714,7 +714,7 @@ static int indirect(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1,
     uint32_t *hw = pe->hw;
 #define IND_LOOP(RW, BODY, SLOW)                                                              \
     for (uint32_t p = p0; p < p1; p++) {                                                      \
-        if (p + AHEAD < p1) {                                                                 \
+        if (RW && p + AHEAD < p1) {                                                           \
             const uint32_t an = A[p + AHEAD] + imm, ui = an >> MP2_UNIT_SHIFT;                \
             if (ui < units && U[ui].stride)                                                   \
                 __builtin_prefetch(U[ui].base + (size_t)(p + AHEAD) * MP2_UNIT +              \

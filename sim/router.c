@@ -436,19 +436,26 @@ static int check_mem(const mp2_net *n, uint32_t pmem_bytes, unsigned width, cons
 
 /* The bytes of aligned word `word` of PE pe already written by this operation (a 4-bit
  * mask in an open-addressing table keyed by (pe, word), cleared by the epoch). */
-static uint8_t *written_bytes(mp2_net *n, uint32_t pe, uint32_t word)
+static uint32_t hslot_of(const mp2_net *n, uint32_t pe, uint32_t word)
 {
     uint64_t key = (uint64_t)pe << 32 | word;
-    uint32_t h = (uint32_t)((key * 0x9E3779B97F4A7C15ull) >> 40) & (n->hsize - 1);
-    while (n->htag[h] == n->hepoch) {
-        if (n->hkey[h] == key)
-            return &n->hbytes[h];
+    return (uint32_t)((key * 0x9E3779B97F4A7C15ull) >> 40) & (n->hsize - 1);
+}
+
+static uint32_t *written_bytes(mp2_net *n, uint32_t pe, uint32_t word)
+{
+    uint32_t h = hslot_of(n, pe, word);
+    struct rtr_hslot *t = n->hslot;
+    while (t[h].tag == n->hepoch) {
+        if (t[h].pe == pe && t[h].word == word)
+            return &t[h].bytes;
         h = (h + 1) & (n->hsize - 1);
     }
-    n->htag[h] = n->hepoch;
-    n->hkey[h] = key;
-    n->hbytes[h] = 0;
-    return &n->hbytes[h];
+    t[h].tag = n->hepoch;
+    t[h].pe = pe;
+    t[h].word = word;
+    t[h].bytes = 0;
+    return &t[h].bytes;
 }
 
 int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
@@ -471,7 +478,8 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
             pe_materialise_bytes(pe, a, width);
     }
     if (++n->hepoch == 0) {
-        memset(n->htag, 0, n->hsize * sizeof *n->htag);
+        for (uint32_t i = 0; i < n->hsize; i++)
+            n->hslot[i].tag = 0;
         n->hepoch = 1;
     }
     /* Senders per target PE: a target only one sender writes to needs no byte bookkeeping
@@ -496,7 +504,16 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     /* The columns may alias each other: read each sender's three values before any write;
      * the writes go to memory, never to the register columns, so reading as we go is safe. */
     uint32_t words = 0;
+    enum { AHEAD = 16 };
     for (uint32_t p = 0; p < m->pes; p++) {
+        /* the destination (and its slot in the set) of a sender further on, fetched ahead:
+         * both are random accesses that miss the host caches */
+        if (p + AHEAD < m->pes && active[p + AHEAD]) {
+            const uint32_t t2 = dest[p + AHEAD], a2 = addr[p + AHEAD] + imm;
+            __builtin_prefetch(pe_byte(pe, t2, a2), 1);
+            if (tcnt[t2] > 1)
+                __builtin_prefetch(&n->hslot[hslot_of(n, t2, a2 >> 2)], 1);
+        }
         if (!active[p])
             continue;
         uint32_t t = dest[p], a = addr[p] + imm, v = val[p];
@@ -524,7 +541,7 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
             const uint32_t ab = a + b, w = ab >> 2, first = ab & 3;
             const unsigned span = 4 - first < width - b ? 4 - first : width - b;
             const uint8_t bits = (uint8_t)(((1u << span) - 1) << first);
-            uint8_t *mask = written_bytes(n, t, w);
+            uint32_t *mask = written_bytes(n, t, w);
             const uint8_t won = (uint8_t)(bits & ~*mask);
             lost |= won != bits;
             *mask |= bits;

@@ -38,9 +38,7 @@ mp2_net *net_new(const mp2_machine *m)
     n->hsize = 1;
     while (n->hsize < 4 * (uint64_t)m->pes)
         n->hsize <<= 1;
-    n->hkey = mp2_calloc(n->hsize, sizeof *n->hkey);
-    n->hbytes = mp2_calloc(n->hsize, sizeof *n->hbytes);
-    n->htag = mp2_calloc(n->hsize, sizeof *n->htag);
+    n->hslot = mp2_calloc(n->hsize, sizeof *n->hslot);
     n->fbuf = mp2_calloc(m->pes, sizeof *n->fbuf);
     n->fhave = mp2_calloc(m->pes, sizeof *n->fhave);
     return n;
@@ -58,9 +56,7 @@ void net_free(mp2_net *n)
     free(n->qlen);
     free(n->port_busy);
     free(n->port);
-    free(n->hkey);
-    free(n->htag);
-    free(n->hbytes);
+    free(n->hslot);
     free(n->fbuf);
     free(n->fhave);
     rtr_free_scratch(n);
