@@ -6,8 +6,11 @@
  * Each range counts its active PEs before every instruction; the per-instruction sums are
  * integers, so the accounting is the same whatever the split.  A range stops at its first
  * fault; the run's fault is the earliest instruction with one, at its lowest PE, exactly
- * what the plain interpreter reports.  A range that needs a larger host layout stops too;
- * the layout grows (contents kept) and the range resumes where it stopped.
+ * what the plain interpreter reports.  A range that would store into a uniform unit of PE
+ * memory stops too; between passes (no range running) the unit is materialised, every PE's
+ * copy holding what it held, and the range resumes where it stopped.  A store of a uniform
+ * value to a uniform address under E-bits set everywhere is done at issue, into the shadow,
+ * when no held entry accesses those bytes (push_store).
  *
  * Uniform registers (eng_add): at issue the engine knows which registers hold one value on
  * every PE, and whether the E-bits are set on every PE (depth 0, inside all, inside an if on

@@ -7,6 +7,11 @@
  * and high-water marks.  The plain interpreter runs each instruction on all PEs at issue
  * (pe_exec_full); the blocked engine (sim/engine.c) runs a run of them range by range.
  *
+ * PE memory is in units (mp2/pe.h): uniform ones in the shadow, the others in slabs.  A lane
+ * part reads either kind, writes only into materialised units (a store into a uniform one
+ * stops the range with LANE_GROW, and the caller materialises the unit while no range runs),
+ * and writes the shadow only for a store of one value by every PE of the whole array.
+ *
  * Element-wise operations run in sub-chunks: the result goes to a local buffer, then is
  * blended into the destination column under the E-bit mask.  The two-pass form lets the
  * compiler vectorize both loops even when the destination is also a source (add r1, r1, r2),
@@ -24,14 +29,13 @@
 
 enum { CHUNK = 64 };
 
-void pe_init(mp2_pe *pe, const mp2_machine *m, uint32_t cap)
+void pe_init(mp2_pe *pe, const mp2_machine *m)
 {
-    pe_init_range(pe, m, cap, 0, m->pes);
+    pe_init_range(pe, m, 0, m->pes);
 }
 
-void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t cap, uint32_t base, uint32_t pes)
+void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t base, uint32_t pes)
 {
-    (void)cap; /* units are laid out when first written: nothing depends on the need */
     memset(pe, 0, sizeof *pe);
     pe->pes = pes;
     pe->base = base;

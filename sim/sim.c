@@ -130,10 +130,10 @@ static int init_part(mp2_sim *s, const mp2_machine *m, const mp2_program *p,
             return mp2_error("%s: PE memory image has %u bytes per PE; machine %s has %u",
                              p->path ? p->path : "trace", img->bytes, m->name, m->pmem_bytes);
     }
-    /* Lay out host memory for what the trace declares it needs (.machine pmem=, the image);
-     * it grows if the program goes further.  That, the registers and the per-PE state must
-     * fit in the host's memory (the mapping is lazy: what is never touched is never
-     * backed, so the machine's whole pmem_bytes is not what it costs). */
+    /* What the trace declares it needs (.machine pmem=, the image), every unit of it
+     * materialised, the registers and the per-PE state must fit in the host's memory (units
+     * are materialised only when PEs differ in them, so the machine's whole pmem_bytes is not
+     * what it costs). */
     uint32_t cap = p->machine_pmem;
     if (img && img->bytes > cap)
         cap = img->bytes;
@@ -154,7 +154,7 @@ static int init_part(mp2_sim *s, const mp2_machine *m, const mp2_program *p,
     s->m = m;
     s->prog = p;
     ev_init(&s->evq);
-    pe_init_range(&s->pe, m, cap, base, pes);
+    pe_init_range(&s->pe, m, base, pes);
     if (img) {
         pe_load_image(&s->pe, img->data, img->pes, img->bytes);
         s->st.pmem_image_bytes = img->bytes;

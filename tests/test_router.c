@@ -325,7 +325,7 @@ static void test_store_overlap(void **state)
     rig_init(&r, 32, 32);
     uint32_t *addr = mp2_calloc(r.m.pes, 4);
     mp2_pe pe;
-    pe_init(&pe, &r.m, 0);
+    pe_init(&pe, &r.m);
     const uint32_t *hw = pe.hw;
     uint8_t mem7[16], mem8[16];
     for (uint32_t p = 0; p < r.m.pes; p++)

@@ -264,7 +264,7 @@ static void test_image_units(void **state)
     img[(size_t)(PES - 1) * bytes + MP2_UNIT + 5] ^= 0x80; /* only the last PE differs */
     for (int form = 0; form < 3; form++) {
         mp2_pe pe;
-        pe_init(&pe, &m, 0);
+        pe_init(&pe, &m);
         const uint32_t n = form == 2 ? PES / 2 : PES;
         if (form == 0) {
             pe_load_image(&pe, img, n, bytes);

@@ -105,11 +105,10 @@ int pe_is_elementwise(mp2_opcode op);
  * *div0 1 if it divides by zero. */
 uint32_t pe_uniform_value(const mp2_bent *b, const uint32_t *val, uint64_t *div0);
 
-/* Allocate for machine m; every PE active, registers and memory zero (cap: unused, the
- * bytes per PE the trace declares). */
-void pe_init(mp2_pe *pe, const mp2_machine *m, uint32_t cap);
+/* Allocate for machine m; every PE active, registers and memory zero (every unit uniform). */
+void pe_init(mp2_pe *pe, const mp2_machine *m);
 /* The same for the pes PEs from machine PE base on (whole rows). */
-void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t cap, uint32_t base, uint32_t pes);
+void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t base, uint32_t pes);
 void pe_free(mp2_pe *pe);
 /* Register column r. */
 static inline uint32_t *pe_col(mp2_pe *pe, unsigned r) { return pe->reg + (size_t)r * pe->pes; }
