@@ -35,6 +35,8 @@ struct rtr_arb {
     uint32_t *cand;             /* the free destinations of the port being served */
     uint32_t *tmark, *tcnt;     /* store: per target PE, the epoch it was counted in and its
                                    senders in this operation */
+    uint32_t *tpos, *tlist;     /* store: senders to targets with more than one, grouped by
+                                   target (PE order within one); per target, its group's end */
     uint32_t tepoch;
     uint32_t *live;             /* source ports with pending requests, ascending */
 };
@@ -58,6 +60,8 @@ void rtr_free_scratch(mp2_net *n)
     free(a->cand);
     free(a->tmark);
     free(a->tcnt);
+    free(a->tpos);
+    free(a->tlist);
     free(a->live);
     free(a);
     n->arb = NULL;
@@ -83,6 +87,8 @@ static struct rtr_arb *arb_get(mp2_net *n, uint32_t nports)
     a->cand = mp2_calloc(nports, sizeof *a->cand);
     a->tmark = mp2_calloc(pes, sizeof *a->tmark);
     a->tcnt = mp2_calloc(pes, sizeof *a->tcnt);
+    a->tpos = mp2_calloc(pes, sizeof *a->tpos);
+    a->tlist = mp2_calloc(pes, sizeof *a->tlist);
     a->live = mp2_calloc(nports, sizeof *a->live);
     n->arb = a;
     return a;
@@ -502,26 +508,21 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
         tcnt[t]++;
     }
     /* The columns may alias each other: read each sender's three values before any write;
-     * the writes go to memory, never to the register columns, so reading as we go is safe. */
-    uint32_t words = 0;
-    enum { AHEAD = 16 };
+     * the writes go to memory, never to the register columns, so reading as we go is safe.
+     * First the targets one sender writes (no byte bookkeeping: bytes of different targets
+     * never meet, so the others' order is unchanged); the senders of the other targets are
+     * grouped by target, in PE order within a target. */
+    enum { MULTI = 0x80000000u };
+    uint32_t words = 0, nmulti = 0, *tpos = arb->tpos, *tlist = arb->tlist;
     for (uint32_t p = 0; p < m->pes; p++) {
-        /* the destination (and its slot in the set) of a sender further on, fetched ahead:
-         * both are random accesses that miss the host caches */
-        if (p + AHEAD < m->pes && active[p + AHEAD]) {
-            const uint32_t t2 = dest[p + AHEAD], a2 = addr[p + AHEAD] + imm;
-            __builtin_prefetch(pe_byte(pe, t2, a2), 1);
-            if (tcnt[t2] > 1)
-                __builtin_prefetch(&n->hslot[hslot_of(n, t2, a2 >> 2)], 1);
-        }
         if (!active[p])
             continue;
-        uint32_t t = dest[p], a = addr[p] + imm, v = val[p];
+        const uint32_t t = dest[p], a = addr[p] + imm;
         words++;
-        uint8_t bytes[4];
-        memcpy(bytes, &v, sizeof bytes);
-        MP2_ASSERT(width <= sizeof bytes);
         if (tcnt[t] == 1) {
+            uint8_t bytes[4];
+            memcpy(bytes, &val[p], sizeof bytes);
+            MP2_ASSERT(width <= sizeof bytes);
             if (!pe_straddles(a, width))
                 memcpy(pe_byte(pe, t, a), bytes, width);
             else
@@ -531,31 +532,58 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
                 hw[t] = a + width;
             continue;
         }
-        /* Per byte, the lowest-numbered sender wins (senders go in PE order); a sender that
-         * loses any byte to a lower one, at the same address or an overlapping unaligned one,
-         * counts one collision and writes only the bytes it won.  The bytes go by aligned
-         * word: one look-up per word the message touches. */
-        int lost = 0;
-        uint32_t top = 0; /* one past the highest byte written */
-        for (unsigned b = 0; b < width;) {
-            const uint32_t ab = a + b, w = ab >> 2, first = ab & 3;
-            const unsigned span = 4 - first < width - b ? 4 - first : width - b;
-            const uint8_t bits = (uint8_t)(((1u << span) - 1) << first);
-            uint32_t *mask = written_bytes(n, t, w);
-            const uint8_t won = (uint8_t)(bits & ~*mask);
-            lost |= won != bits;
-            *mask |= bits;
-            for (unsigned k = 0; k < span; k++)
-                if (won & (1u << (first + k))) {
-                    *pe_byte(pe, t, ab + k) = bytes[b + k];
-                    top = ab + k + 1;
-                }
-            b += span;
+        if (!(tcnt[t] & MULTI)) { /* the first sender to t: its group's place */
+            tpos[t] = nmulti;
+            nmulti += tcnt[t];
+            tcnt[t] |= MULTI;
         }
-        if (lost && st)
-            st->router_collisions++;
-        if (hw[t] < top)
-            hw[t] = top;
+        tlist[tpos[t]++] = p;
+    }
+    /* Per byte, the lowest-numbered sender wins (senders go in PE order); a sender that loses
+     * any byte to a lower one, at the same address or an overlapping unaligned one, counts one
+     * collision and writes only the bytes it won.  Every sender of an operation writes `width`
+     * bytes, and every byte in an earlier sender's range was written by it or by one before
+     * it, so a sender wins the bytes of its range outside all earlier ranges.  A small group
+     * compares ranges pairwise; a large one keeps the bytes written per aligned word in the
+     * set. */
+    for (uint32_t i = 0; i < nmulti;) {
+        const uint32_t t = dest[tlist[i]], k = tcnt[t] & ~MULTI;
+        for (uint32_t j = 0; j < k; j++) {
+            const uint32_t p = tlist[i + j], a = addr[p] + imm;
+            uint8_t bytes[4];
+            memcpy(bytes, &val[p], sizeof bytes);
+            unsigned won = (1u << width) - 1; /* bit b: byte a + b */
+            if (k <= 16) {
+                for (uint32_t e = 0; e < j && won; e++) {
+                    const uint32_t b = addr[tlist[i + e]] + imm; /* earlier: [b, b + width) */
+                    if (b >= a && b - a < width)
+                        won &= (1u << (b - a)) - 1;          /* bytes from b on are taken */
+                    else if (a > b && a - b < width)
+                        won &= ~((1u << (width - (a - b))) - 1); /* bytes before b + width */
+                }
+            } else {
+                for (unsigned c = 0; c < width;) {
+                    const uint32_t ab = a + c, w = ab >> 2, first = ab & 3;
+                    const unsigned span = 4 - first < width - c ? 4 - first : width - c;
+                    const uint32_t bits = ((1u << span) - 1) << first;
+                    uint32_t *mask = written_bytes(n, t, w);
+                    won &= ~(((bits & *mask) >> first) << c);
+                    *mask |= bits;
+                    c += span;
+                }
+            }
+            uint32_t top = 0; /* one past the highest byte written */
+            for (unsigned c = 0; c < width; c++)
+                if (won & (1u << c)) {
+                    *pe_byte(pe, t, a + c) = bytes[c];
+                    top = a + c + 1;
+                }
+            if (won != (1u << width) - 1 && st)
+                st->router_collisions++;
+            if (hw[t] < top)
+                hw[t] = top;
+        }
+        i += k;
     }
     uint64_t rounds = route_rounds(n, dest, active, st);
     *cycles = charge_bits(n, CLASS_RSEND, rounds, words, 32 + addr_bits(pmem_bytes), st);

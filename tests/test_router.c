@@ -368,6 +368,74 @@ static void test_store_overlap(void **state)
     rig_free(&r);
 }
 
+/* Many senders to few targets at overlapping unaligned addresses (groups of 1 to over 100
+ * senders, both of rtr_store's ways of keeping the bytes written), against the rule worked
+ * out byte by byte here: per byte the lowest sender wins; a sender losing any byte counts one
+ * collision; the high-water mark is one past the highest byte written. */
+static void test_store_groups(void **state)
+{
+    (void)state;
+    rig r;
+    rig_init(&r, 32, 32);
+    const uint32_t P = r.m.pes, T = 24, SPAN = 16;
+    uint32_t *addr = mp2_calloc(P, 4), seed = 12345;
+    mp2_pe pe;
+    pe_init(&pe, &r.m);
+    uint8_t *want = mp2_calloc((size_t)T * SPAN, 1);
+    uint32_t *owner = mp2_malloc((size_t)T * SPAN * 4), want_hw[24] = {0};
+    for (size_t i = 0; i < (size_t)T * SPAN; i++)
+        owner[i] = UINT32_MAX;
+    uint64_t want_coll = 0;
+    for (uint32_t p = 0; p < P; p++) {
+        seed = seed * 1103515245u + 12345u;
+        const uint32_t k = (seed >> 8) % 64;
+        /* targets 0..23, the low ones far more often: groups from 1 to over 100 senders */
+        r.act[p] = (seed >> 20) % 3 != 0;
+        r.dest[p] = k < 40 ? k % 4 : k < 56 ? 4 + k % 8 : 12 + k % 12;
+        addr[p] = (seed >> 14) % (SPAN - 3);
+        r.val[p] = seed ^ (p * 0x9e3779b9u);
+    }
+    for (uint32_t p = 0; p < P; p++) {
+        if (!r.act[p])
+            continue;
+        const uint32_t t = r.dest[p];
+        int lost = 0;
+        uint32_t top = 0;
+        for (uint32_t b = 0; b < 4; b++) {
+            const size_t at = (size_t)t * SPAN + addr[p] + b;
+            if (owner[at] != UINT32_MAX) {
+                lost = 1;
+                continue;
+            }
+            owner[at] = p;
+            want[at] = (uint8_t)(r.val[p] >> (8 * b));
+            top = addr[p] + b + 1;
+        }
+        want_coll += (uint64_t)lost;
+        if (top > want_hw[t])
+            want_hw[t] = top;
+    }
+    mp2_netstats st = {0};
+    uint64_t cyc;
+    uint32_t bad;
+    int kind;
+    assert_int_equal(rtr_store(r.n, &pe, 4, r.dest, addr, 0, r.val, r.act, &cyc, &bad, &kind,
+                               &st), 0);
+    for (uint32_t t = 0; t < T; t++) {
+        uint8_t got[16];
+        pe_read(&pe, t, 0, got, SPAN);
+        assert_memory_equal(got, want + (size_t)t * SPAN, SPAN);
+        assert_int_equal(pe.hw[t], want_hw[t]);
+    }
+    assert_int_equal(st.router_collisions, want_coll);
+    assert_true(want_coll > 100);
+    free(addr);
+    free(want);
+    free(owner);
+    pe_free(&pe);
+    rig_free(&r);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -380,6 +448,7 @@ int main(void)
         cmocka_unit_test(test_arbitration_matches_reference),
         cmocka_unit_test(test_all_to_one_1m),
         cmocka_unit_test(test_store_overlap),
+        cmocka_unit_test(test_store_groups),
     };
     return cmocka_run_group_tests_name("router", tests, NULL, NULL);
 }
