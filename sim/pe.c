@@ -139,23 +139,6 @@ void pe_read(const mp2_pe *pe, uint32_t p, uint32_t a, void *dst, size_t n)
     }
 }
 
-void pe_write(mp2_pe *pe, uint32_t p, uint32_t a, const void *src, size_t n)
-{
-    const uint8_t *s = src;
-    while (n) {
-        size_t k = MP2_UNIT - (a & (MP2_UNIT - 1));
-        k = k < n ? k : n;
-        const uint32_t u = a >> MP2_UNIT_SHIFT;
-        if (pe_uniform_unit(pe, u) && memcmp(pe_byte(pe, p, a), s, k) != 0)
-            pe_materialise(pe, u);
-        if (!pe_uniform_unit(pe, u))
-            memcpy(pe_byte(pe, p, a), s, k);
-        s += k;
-        a += (uint32_t)k;
-        n -= k;
-    }
-}
-
 void pe_write_all(mp2_pe *pe, uint32_t a, const void *src, size_t n)
 {
     const uint8_t *s = src;

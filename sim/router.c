@@ -509,36 +509,19 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     }
     /* The columns may alias each other: read each sender's three values before any write;
      * the writes go to memory, never to the register columns, so reading as we go is safe.
-     * First the targets one sender writes (no byte bookkeeping: bytes of different targets
-     * never meet, so the others' order is unchanged); the senders of the other targets are
-     * grouped by target, in PE order within a target. */
-    enum { MULTI = 0x80000000u };
-    uint32_t words = 0, nmulti = 0, *tpos = arb->tpos, *tlist = arb->tlist;
-    for (uint32_t p = 0; p < m->pes; p++) {
-        if (!active[p])
-            continue;
-        const uint32_t t = dest[p], a = addr[p] + imm;
-        words++;
-        if (tcnt[t] == 1) {
-            uint8_t bytes[4];
-            memcpy(bytes, &val[p], sizeof bytes);
-            MP2_ASSERT(width <= sizeof bytes);
-            if (!pe_straddles(a, width))
-                memcpy(pe_byte(pe, t, a), bytes, width);
-            else
-                for (unsigned k = 0; k < width; k++)
-                    *pe_byte(pe, t, a + k) = bytes[k];
-            if (hw[t] < a + width)
-                hw[t] = a + width;
-            continue;
-        }
-        if (!(tcnt[t] & MULTI)) { /* the first sender to t: its group's place */
-            tpos[t] = nmulti;
-            nmulti += tcnt[t];
-            tcnt[t] |= MULTI;
-        }
-        tlist[tpos[t]++] = p;
+     * The senders are grouped by target, targets ascending, PE order within a target (a
+     * counting sort): the stores then walk each unit of memory in PE order instead of
+     * jumping about it, and bytes of different targets never meet, so the order between
+     * targets changes nothing. */
+    uint32_t words = 0, nlist = 0, *tpos = arb->tpos, *tlist = arb->tlist;
+    for (uint32_t t = 0; t < m->pes; t++) {
+        tpos[t] = nlist;
+        nlist += tmark[t] == ep ? tcnt[t] : 0;
     }
+    for (uint32_t p = 0; p < m->pes; p++)
+        if (active[p])
+            tlist[tpos[dest[p]]++] = p;
+    words = nlist;
     /* Per byte, the lowest-numbered sender wins (senders go in PE order); a sender that loses
      * any byte to a lower one, at the same address or an overlapping unaligned one, counts one
      * collision and writes only the bytes it won.  Every sender of an operation writes `width`
@@ -546,8 +529,23 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
      * it, so a sender wins the bytes of its range outside all earlier ranges.  A small group
      * compares ranges pairwise; a large one keeps the bytes written per aligned word in the
      * set. */
-    for (uint32_t i = 0; i < nmulti;) {
-        const uint32_t t = dest[tlist[i]], k = tcnt[t] & ~MULTI;
+    for (uint32_t i = 0; i < nlist;) {
+        const uint32_t t = dest[tlist[i]], k = tcnt[t];
+        if (k == 1) { /* one sender: no byte bookkeeping */
+            const uint32_t p = tlist[i], a = addr[p] + imm;
+            uint8_t bytes[4];
+            memcpy(bytes, &val[p], sizeof bytes);
+            MP2_ASSERT(width <= sizeof bytes);
+            if (!pe_straddles(a, width))
+                memcpy(pe_byte(pe, t, a), bytes, width);
+            else
+                for (unsigned c = 0; c < width; c++)
+                    *pe_byte(pe, t, a + c) = bytes[c];
+            if (hw[t] < a + width)
+                hw[t] = a + width;
+            i++;
+            continue;
+        }
         for (uint32_t j = 0; j < k; j++) {
             const uint32_t p = tlist[i + j], a = addr[p] + imm;
             uint8_t bytes[4];

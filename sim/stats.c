@@ -272,11 +272,13 @@ int stats_write_json(const mp2_sim *s, const char *path)
     ju64(fp, 4, "pes_touched", st->hw_pes_touched, 0);
     fprintf(fp, "  },\n");
     double pei = st->host_seconds > 0 ? (double)st->plural * P / st->host_seconds : 0;
+    /* the PE memory units of this process: how many, how many materialised at the end */
     fprintf(fp, "  \"host\": {\"seconds\": %.6f, \"cpu_seconds\": %.6f, \"threads\": %u, "
-            "\"pe_instructions_per_second\": %.6g, \"slowdown\": %.6g%s%s}\n}\n",
+            "\"pe_instructions_per_second\": %.6g, \"slowdown\": %.6g, \"pmem_units\": %u, "
+            "\"pmem_units_materialised\": %u%s%s}\n}\n",
             st->host_seconds, st->host_cpu_seconds, st->host_threads, pei,
-            sim_s > 0 ? st->host_seconds / sim_s : 0.0, st->host_extra ? ", " : "",
-            st->host_extra ? st->host_extra : "");
+            sim_s > 0 ? st->host_seconds / sim_s : 0.0, s->pe.units, s->pe.slabs,
+            st->host_extra ? ", " : "", st->host_extra ? st->host_extra : "");
     return mp2_out_commit(&o);
 }
 

@@ -295,6 +295,26 @@ static void test_image_units(void **state)
         }
         pe_free(&pe);
     }
+    /* unit 2 differs from PE 500 on, found in a piece that splits PE 500's unit 2 before its
+     * differing byte (at 500 x 202 + 131): PEs 0..500 hold the shadow's bytes there */
+    for (uint32_t p = 500; p < PES; p++)
+        img[(size_t)p * bytes + 2 * MP2_UNIT + 3] = (uint8_t)p;
+    mp2_pe pe;
+    pe_init(&pe, &m);
+    pe_loader ld;
+    pe_load_begin(&ld, &pe, 0, PES, bytes);
+    const size_t total = (size_t)PES * bytes;
+    for (size_t at = 0; at < total; at += 10)
+        pe_load_put(&ld, at, img + at, total - at < 10 ? total - at : 10);
+    assert_true(pe_uniform_unit(&pe, 0));
+    assert_false(pe_uniform_unit(&pe, 1));
+    assert_false(pe_uniform_unit(&pe, 2));
+    for (uint32_t p = 0; p < PES; p++) {
+        uint8_t row[4 * MP2_UNIT];
+        pe_read(&pe, p, 0, row, bytes);
+        assert_memory_equal(row, img + (size_t)p * bytes, bytes);
+    }
+    pe_free(&pe);
     free(img);
 }
 

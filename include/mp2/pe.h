@@ -129,9 +129,6 @@ static inline int pe_straddles(uint32_t a, unsigned width)
 }
 /* n bytes of PE p from address a (a + n <= pmem_bytes). */
 void pe_read(const mp2_pe *pe, uint32_t p, uint32_t a, void *dst, size_t n);
-/* The same into PE p's memory, materialising the uniform units it writes into where the
- * bytes differ from the shadow's. */
-void pe_write(mp2_pe *pe, uint32_t p, uint32_t a, const void *src, size_t n);
 /* The same bytes at a on every PE (into the shadow where a unit is uniform). */
 void pe_write_all(mp2_pe *pe, uint32_t a, const void *src, size_t n);
 /* Materialise unit u (every PE's copy filled from the shadow); nothing if it is already. */
