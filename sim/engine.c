@@ -6,8 +6,11 @@
  * Each range counts its active PEs before every instruction; the per-instruction sums are
  * integers, so the accounting is the same whatever the split.  A range stops at its first
  * fault; the run's fault is the earliest instruction with one, at its lowest PE, exactly
- * what the plain interpreter reports.  A range that needs a larger host layout stops too;
- * the layout grows (contents kept) and the range resumes where it stopped.
+ * what the plain interpreter reports.  A range that would store into a uniform unit of PE
+ * memory stops too; between passes (no range running) the unit is materialised, every PE's
+ * copy holding what it held, and the range resumes where it stopped.  A store of a uniform
+ * value to a uniform address under E-bits set everywhere is done at issue, into the shadow,
+ * when no held entry accesses those bytes (push_store).
  *
  * Uniform registers (eng_add): at issue the engine knows which registers hold one value on
  * every PE, and whether the E-bits are set on every PE (depth 0, inside all, inside an if on
@@ -71,6 +74,12 @@ struct mp2_engine {
     uint8_t ust[MP2_NREGS];
     uint32_t uval[MP2_NREGS];
     uint8_t full[MP2_ENABLE_DEPTH + 1];
+    /* PE memory the held entries access: nind indirect accesses (any address), and the
+     * units direct ones access (umark[u] == epoch) */
+    uint32_t nind;
+    uint32_t epoch;
+    uint32_t *umark;
+    uint32_t nmark;
 };
 
 enum { U_NONE, U_VALID, U_LAZY };
@@ -264,6 +273,7 @@ void eng_free(struct mp2_engine *e)
     free(e->cyc);
     free(e->act);
     free(e->ch);
+    free(e->umark);
     free(e);
 }
 
@@ -289,6 +299,64 @@ int eng_flushing(const mp2_sim *s) { return s->eng && s->eng->flushing; }
 
 static int run_batch(mp2_sim *s);
 
+/* Bytes a load or store of PE memory (ld, st, ldx, stx) accesses; 0 for anything else. */
+static unsigned access_width(const mp2_bent *b)
+{
+    if (b->kind != BENT_OP)
+        return 0;
+    switch (b->in->op) {
+    case OP_ld8: case OP_st8: case OP_ldx8: case OP_stx8: return 1;
+    case OP_ld16: case OP_st16: case OP_ldx16: case OP_stx16: return 2;
+    case OP_ld32: case OP_st32: case OP_ldx32: case OP_stx32: return 4;
+    default: return 0;
+    }
+}
+
+/* Note the PE memory held entry b accesses. */
+static void note_access(struct mp2_engine *e, const mp2_pe *pe, const mp2_bent *b)
+{
+    const unsigned width = access_width(b);
+    if (!width)
+        return;
+    const int dir = b->uaddr || b->in->op == OP_ld8 || b->in->op == OP_ld16 ||
+                    b->in->op == OP_ld32 || b->in->op == OP_st8 || b->in->op == OP_st16 ||
+                    b->in->op == OP_st32;
+    if (!dir || (uint64_t)b->val + width > pe->pmem_bytes) {
+        e->nind++;
+        return;
+    }
+    if (e->nmark != pe->units) {
+        free(e->umark);
+        e->nmark = pe->units;
+        e->umark = mp2_calloc(e->nmark, sizeof *e->umark);
+        e->epoch = 1;
+    }
+    e->umark[b->val >> MP2_UNIT_SHIFT] = e->epoch;
+    e->umark[(b->val + width - 1) >> MP2_UNIT_SHIFT] = e->epoch;
+}
+
+/* No held entry may access bytes [a, a + width) of PE memory. */
+static int untouched(const struct mp2_engine *e, uint32_t a, unsigned width)
+{
+    if (e->nind)
+        return 0;
+    if (!e->umark)
+        return 1;
+    return e->umark[a >> MP2_UNIT_SHIFT] != e->epoch &&
+           e->umark[(a + width - 1) >> MP2_UNIT_SHIFT] != e->epoch;
+}
+
+/* A new batch: nothing held accesses PE memory. */
+static void forget_accesses(struct mp2_engine *e)
+{
+    e->nind = 0;
+    if (++e->epoch == 0) {
+        if (e->umark)
+            memset(e->umark, 0, e->nmark * sizeof *e->umark);
+        e->epoch = 1;
+    }
+}
+
 /* Append one entry (a full store runs first). */
 static int push(mp2_sim *s, const mp2_bent *b, uint64_t cycles)
 {
@@ -308,7 +376,26 @@ static int push(mp2_sim *s, const mp2_bent *b, uint64_t cycles)
     e->b[e->n] = *b;
     e->cyc[e->n] = cycles;
     e->n++;
+    note_access(e, &s->pe, b);
     return 0;
+}
+
+/* A store b of one value (usrc) to one address (b->val) of `width` bytes, under E-bits set on
+ * every PE: when the bytes lie in uniform units and no held entry reads or writes them (so no
+ * earlier entry can see the difference), it is done now, into the shadow, and held as
+ * BENT_HW (the lanes raise the high-water marks).  Otherwise an ordinary entry. */
+static int push_store(mp2_sim *s, mp2_bent *b, uint64_t cycles, int full, unsigned width)
+{
+    struct mp2_engine *e = s->eng;
+    mp2_pe *pe = &s->pe;
+    if (full && b->usrc && (uint64_t)b->val + width <= pe->pmem_bytes &&
+        untouched(e, b->val, width) &&
+        pe_uniform_unit(pe, b->val >> MP2_UNIT_SHIFT) &&
+        pe_uniform_unit(pe, (b->val + width - 1) >> MP2_UNIT_SHIFT)) {
+        pe_write_all(pe, b->val, &b->uval, width);
+        b->kind = BENT_HW;
+    }
+    return push(s, b, cycles);
 }
 
 /* Register r's column must hold its value from here on. */
@@ -391,7 +478,7 @@ int eng_add(mp2_sim *s, const mp2_bent *bin, uint64_t cycles)
             b.usrc = 1; /* the same value to the same address on every active PE */
             b.uval = e->uval[d];
         }
-        return push(s, &b, cycles);
+        return push_store(s, &b, cycles, full, op == OP_st8 ? 1 : op == OP_st16 ? 2 : 4);
     case OP_ldx8: case OP_ldx16: case OP_ldx32:
     case OP_stx8: case OP_stx16: case OP_stx32: {
         const int store = op == OP_stx8 || op == OP_stx16 || op == OP_stx32;
@@ -401,7 +488,6 @@ int eng_add(mp2_sim *s, const mp2_bent *bin, uint64_t cycles)
             /* one address for every PE: a direct access (a bad one faults in the lanes) */
             b.uaddr = 1;
             b.val = e->uval[ra] + in->imm;
-            pe_ensure(pe, (uint64_t)b.val + width);
         } else if ((rc = need(s, ra)) != 0) {
             return rc;
         }
@@ -410,7 +496,7 @@ int eng_add(mp2_sim *s, const mp2_bent *bin, uint64_t cycles)
                 b.usrc = 1;
                 b.uval = e->uval[d];
             }
-            return push(s, &b, cycles);
+            return b.uaddr ? push_store(s, &b, cycles, full, width) : push(s, &b, cycles);
         }
         if (!full && (rc = need(s, d)) != 0)
             return rc;
@@ -493,7 +579,7 @@ static void flush_whole(struct mp2_engine *e)
         run_range(e, ch, 0, pe->pes, e->act);
         if (ch->state != CH_GROW)
             break;
-        pe_ensure(pe, ch->lx.grow_top);
+        pe_materialise_need(pe, &ch->lx);
         ch->state = CH_RUN;
     }
 }
@@ -510,16 +596,17 @@ static void flush_ranges(struct mp2_engine *e)
     }
     for (;;) {
         pass(e);
-        uint64_t grow = 0;
+        /* ranges that would write into uniform units: the units materialised between passes
+         * (no range runs meanwhile), then those ranges go on */
+        int grow = 0;
         for (uint32_t c = 0; c < e->nchunks; c++)
-            if (e->ch[c].state == CH_GROW && e->ch[c].lx.grow_top > grow)
-                grow = e->ch[c].lx.grow_top;
-        if (grow == 0)
-            break;
-        pe_ensure(pe, grow);
-        for (uint32_t c = 0; c < e->nchunks; c++)
-            if (e->ch[c].state == CH_GROW)
+            if (e->ch[c].state == CH_GROW) {
+                pe_materialise_need(pe, &e->ch[c].lx);
                 e->ch[c].state = CH_RUN;
+                grow = 1;
+            }
+        if (!grow)
+            break;
     }
 }
 
@@ -580,6 +667,7 @@ static int run_batch(mp2_sim *s)
     }
     const uint32_t n = e->n;
     e->n = 0;
+    forget_accesses(e);
     if (kg < n) {
         e->counts_valid = 0;
         e->flushing = 1;

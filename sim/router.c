@@ -15,6 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "mp2/pe.h"
 #include "mp2/util.h"
 #include "net_internal.h"
 
@@ -34,6 +35,8 @@ struct rtr_arb {
     uint32_t *cand;             /* the free destinations of the port being served */
     uint32_t *tmark, *tcnt;     /* store: per target PE, the epoch it was counted in and its
                                    senders in this operation */
+    uint32_t *tpos, *tlist;     /* store: senders to targets with more than one, grouped by
+                                   target (PE order within one); per target, its group's end */
     uint32_t tepoch;
     uint32_t *live;             /* source ports with pending requests, ascending */
     /* The last routing's pattern and result: route_rounds depends only on which source PE
@@ -63,6 +66,8 @@ void rtr_free_scratch(mp2_net *n)
     free(a->cand);
     free(a->tmark);
     free(a->tcnt);
+    free(a->tpos);
+    free(a->tlist);
     free(a->live);
     free(a->mkey);
     free(a->mnew);
@@ -90,6 +95,8 @@ static struct rtr_arb *arb_get(mp2_net *n, uint32_t nports)
     a->cand = mp2_calloc(nports, sizeof *a->cand);
     a->tmark = mp2_calloc(pes, sizeof *a->tmark);
     a->tcnt = mp2_calloc(pes, sizeof *a->tcnt);
+    a->tpos = mp2_calloc(pes, sizeof *a->tpos);
+    a->tlist = mp2_calloc(pes, sizeof *a->tlist);
     a->live = mp2_calloc(nports, sizeof *a->live);
     a->mkey = mp2_calloc(pes, sizeof *a->mkey);
     a->mnew = mp2_calloc(pes, sizeof *a->mnew);
@@ -471,31 +478,50 @@ static int check_mem(const mp2_net *n, uint32_t pmem_bytes, unsigned width, cons
 
 /* The bytes of aligned word `word` of PE pe already written by this operation (a 4-bit
  * mask in an open-addressing table keyed by (pe, word), cleared by the epoch). */
-static uint8_t *written_bytes(mp2_net *n, uint32_t pe, uint32_t word)
+static uint32_t hslot_of(const mp2_net *n, uint32_t pe, uint32_t word)
 {
     uint64_t key = (uint64_t)pe << 32 | word;
-    uint32_t h = (uint32_t)((key * 0x9E3779B97F4A7C15ull) >> 40) & (n->hsize - 1);
-    while (n->htag[h] == n->hepoch) {
-        if (n->hkey[h] == key)
-            return &n->hbytes[h];
-        h = (h + 1) & (n->hsize - 1);
-    }
-    n->htag[h] = n->hepoch;
-    n->hkey[h] = key;
-    n->hbytes[h] = 0;
-    return &n->hbytes[h];
+    return (uint32_t)((key * 0x9E3779B97F4A7C15ull) >> 40) & (n->hsize - 1);
 }
 
-int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uint32_t *hw, unsigned width,
+static uint32_t *written_bytes(mp2_net *n, uint32_t pe, uint32_t word)
+{
+    uint32_t h = hslot_of(n, pe, word);
+    struct rtr_hslot *t = n->hslot;
+    while (t[h].tag == n->hepoch) {
+        if (t[h].pe == pe && t[h].word == word)
+            return &t[h].bytes;
+        h = (h + 1) & (n->hsize - 1);
+    }
+    t[h].tag = n->hepoch;
+    t[h].pe = pe;
+    t[h].word = word;
+    t[h].bytes = 0;
+    return &t[h].bytes;
+}
+
+int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
               const uint32_t *dest, const uint32_t *addr, uint32_t imm, const uint32_t *val,
               const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
               mp2_netstats *st)
 {
     const mp2_machine *m = n->m;
+    const uint32_t pmem_bytes = pe->pmem_bytes;
+    uint32_t *hw = pe->hw;
     if (check_mem(n, pmem_bytes, width, dest, addr, imm, active, bad_pe, bad_kind) != 0)
         return -1;
+    /* the units written into, materialised first (the values are read below, after this) */
+    for (uint32_t p = 0; p < m->pes; p++) {
+        if (!active[p])
+            continue;
+        const uint32_t a = addr[p] + imm;
+        if (pe_uniform_unit(pe, a >> MP2_UNIT_SHIFT) ||
+            pe_uniform_unit(pe, (a + width - 1) >> MP2_UNIT_SHIFT))
+            pe_materialise_bytes(pe, a, width);
+    }
     if (++n->hepoch == 0) {
-        memset(n->htag, 0, n->hsize * sizeof *n->htag);
+        for (uint32_t i = 0; i < n->hsize; i++)
+            n->hslot[i].tag = 0;
         n->hepoch = 1;
     }
     /* Senders per target PE: a target only one sender writes to needs no byte bookkeeping
@@ -518,64 +544,93 @@ int rtr_store(mp2_net *n, uint8_t *pmem, uint32_t pmem_bytes, size_t stride, uin
         tcnt[t]++;
     }
     /* The columns may alias each other: read each sender's three values before any write;
-     * the writes go to memory, never to the register columns, so reading as we go is safe. */
-    uint32_t words = 0;
-    for (uint32_t p = 0; p < m->pes; p++) {
-        if (!active[p])
-            continue;
-        uint32_t t = dest[p], a = addr[p] + imm, v = val[p];
-        words++;
-        uint8_t bytes[4];
-        memcpy(bytes, &v, sizeof bytes);
-        MP2_ASSERT(width <= sizeof bytes);
-        uint8_t *dst = pmem + (size_t)t * stride;
-        if (tcnt[t] == 1) {
-            if (width == 4)
-                memcpy(dst + a, bytes, 4);
+     * the writes go to memory, never to the register columns, so reading as we go is safe.
+     * The senders are grouped by target, targets ascending, PE order within a target (a
+     * counting sort): the stores then walk each unit of memory in PE order instead of
+     * jumping about it, and bytes of different targets never meet, so the order between
+     * targets changes nothing. */
+    uint32_t words = 0, nlist = 0, *tpos = arb->tpos, *tlist = arb->tlist;
+    for (uint32_t t = 0; t < m->pes; t++) {
+        tpos[t] = nlist;
+        nlist += tmark[t] == ep ? tcnt[t] : 0;
+    }
+    for (uint32_t p = 0; p < m->pes; p++)
+        if (active[p])
+            tlist[tpos[dest[p]]++] = p;
+    words = nlist;
+    /* Per byte, the lowest-numbered sender wins (senders go in PE order); a sender that loses
+     * any byte to a lower one, at the same address or an overlapping unaligned one, counts one
+     * collision and writes only the bytes it won.  Every sender of an operation writes `width`
+     * bytes, and every byte in an earlier sender's range was written by it or by one before
+     * it, so a sender wins the bytes of its range outside all earlier ranges.  A small group
+     * compares ranges pairwise; a large one keeps the bytes written per aligned word in the
+     * set. */
+    for (uint32_t i = 0; i < nlist;) {
+        const uint32_t t = dest[tlist[i]], k = tcnt[t];
+        if (k == 1) { /* one sender: no byte bookkeeping */
+            const uint32_t p = tlist[i], a = addr[p] + imm;
+            uint8_t bytes[4];
+            memcpy(bytes, &val[p], sizeof bytes);
+            MP2_ASSERT(width <= sizeof bytes);
+            if (!pe_straddles(a, width))
+                memcpy(pe_byte(pe, t, a), bytes, width);
             else
-                memcpy(dst + a, bytes, width);
-            if (hw && hw[t] < a + width)
+                for (unsigned c = 0; c < width; c++)
+                    *pe_byte(pe, t, a + c) = bytes[c];
+            if (hw[t] < a + width)
                 hw[t] = a + width;
+            i++;
             continue;
         }
-        /* Per byte, the lowest-numbered sender wins (senders go in PE order); a sender that
-         * loses any byte to a lower one, at the same address or an overlapping unaligned one,
-         * counts one collision and writes only the bytes it won.  The bytes go by aligned
-         * word: one look-up per word the message touches. */
-        int lost = 0;
-        uint32_t top = 0; /* one past the highest byte written */
-        for (unsigned b = 0; b < width;) {
-            const uint32_t ab = a + b, w = ab >> 2, first = ab & 3;
-            const unsigned span = 4 - first < width - b ? 4 - first : width - b;
-            const uint8_t bits = (uint8_t)(((1u << span) - 1) << first);
-            uint8_t *mask = written_bytes(n, t, w);
-            const uint8_t won = (uint8_t)(bits & ~*mask);
-            lost |= won != bits;
-            *mask |= bits;
-            for (unsigned k = 0; k < span; k++)
-                if (won & (1u << (first + k))) {
-                    dst[ab + k] = bytes[b + k];
-                    top = ab + k + 1;
+        for (uint32_t j = 0; j < k; j++) {
+            const uint32_t p = tlist[i + j], a = addr[p] + imm;
+            uint8_t bytes[4];
+            memcpy(bytes, &val[p], sizeof bytes);
+            unsigned won = (1u << width) - 1; /* bit b: byte a + b */
+            if (k <= 16) {
+                for (uint32_t e = 0; e < j && won; e++) {
+                    const uint32_t b = addr[tlist[i + e]] + imm; /* earlier: [b, b + width) */
+                    if (b >= a && b - a < width)
+                        won &= (1u << (b - a)) - 1;          /* bytes from b on are taken */
+                    else if (a > b && a - b < width)
+                        won &= ~((1u << (width - (a - b))) - 1); /* bytes before b + width */
                 }
-            b += span;
+            } else {
+                for (unsigned c = 0; c < width;) {
+                    const uint32_t ab = a + c, w = ab >> 2, first = ab & 3;
+                    const unsigned span = 4 - first < width - c ? 4 - first : width - c;
+                    const uint32_t bits = ((1u << span) - 1) << first;
+                    uint32_t *mask = written_bytes(n, t, w);
+                    won &= ~(((bits & *mask) >> first) << c);
+                    *mask |= bits;
+                    c += span;
+                }
+            }
+            uint32_t top = 0; /* one past the highest byte written */
+            for (unsigned c = 0; c < width; c++)
+                if (won & (1u << c)) {
+                    *pe_byte(pe, t, a + c) = bytes[c];
+                    top = a + c + 1;
+                }
+            if (won != (1u << width) - 1 && st)
+                st->router_collisions++;
+            if (hw[t] < top)
+                hw[t] = top;
         }
-        if (lost && st)
-            st->router_collisions++;
-        if (hw && hw[t] < top)
-            hw[t] = top;
+        i += k;
     }
     uint64_t rounds = route_rounds(n, dest, active, st);
     *cycles = charge_bits(n, CLASS_RSEND, rounds, words, 32 + addr_bits(pmem_bytes), st);
     return 0;
 }
 
-int rtr_load(mp2_net *n, const uint8_t *pmem, uint32_t pmem_bytes, size_t stride,
-             unsigned width,
+int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
              uint32_t *dst, const uint32_t *src, const uint32_t *addr, uint32_t imm,
              const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
              mp2_netstats *st)
 {
     const mp2_machine *m = n->m;
+    const uint32_t pmem_bytes = pe->pmem_bytes;
     if (check_mem(n, pmem_bytes, width, src, addr, imm, active, bad_pe, bad_kind) != 0)
         return -1;
     /* dst may alias src or addr: snapshot the targets and addresses first. */
@@ -586,7 +641,11 @@ int rtr_load(mp2_net *n, const uint8_t *pmem, uint32_t pmem_bytes, size_t stride
         if (!active[p])
             continue;
         uint32_t v = 0;
-        memcpy(&v, pmem + (size_t)n->tmp[p] * stride + n->tmp2[p] + imm, width);
+        const uint32_t a = n->tmp2[p] + imm;
+        if (!pe_straddles(a, width))
+            memcpy(&v, pe_byte(pe, n->tmp[p], a), width);
+        else
+            pe_read(pe, n->tmp[p], a, &v, width);
         dst[p] = v;
         words++;
     }
