@@ -78,6 +78,20 @@ void warp_sample(const cls_vol *cv, int trilinear, const float p[3], float *a, f
     *c = smp_tri(vc, f);
 }
 
+int warp_cell_opaque(const cls_vol *cv, int trilinear, const int32_t q[3])
+{
+    int32_t k = trilinear ? 2 : 1;
+    for (int32_t dz = 0; dz < k; dz++)
+        for (int32_t dy = 0; dy < k; dy++)
+            for (int32_t dx = 0; dx < k; dx++) {
+                float a, c;
+                voxel_at(cv, q[0] + dx, q[1] + dy, q[2] + dz, &a, &c);
+                if (a != 0.0f)
+                    return 1;
+            }
+    return 0;
+}
+
 static void screen_alloc(warp_screen *s, uint32_t n, uint32_t pes)
 {
     size_t count = (size_t)n * n * n;
@@ -103,9 +117,10 @@ static void put(warp_screen *s, const int32_t q[3], float a, float c, uint32_t p
 
 /* Margin processors: screen voxels whose processor M⁻¹π′ lies outside the cube compute the
  * contract's sample there (they belong to the PE of the nearest block).  They hold no voxels
- * of their own, so they are in no octree; octree variants run only those whose sample reads a
- * non-empty voxel of non-zero opacity (oct_reads_nonempty, oct_margin_opacity); the others
- * add nothing to the image and stay 0. */
+ * of their own, so they are in no octree; every variant runs only those whose sample can add
+ * to a ray: the baseline those that read a voxel of non-zero opacity (warp_cell_opaque), the
+ * octree variants those that read a non-empty voxel of non-zero opacity (oct_reads_nonempty,
+ * oct_margin_opacity); the others add nothing to the image and stay 0. */
 static void margin_pass(const cls_vol *cv, const view_t *vw, const lay_t *l, int tri,
                         const oct_set *o, warp_screen *s)
 {
@@ -124,6 +139,16 @@ static void margin_pass(const cls_vol *cv, const view_t *vw, const lay_t *l, int
                 warp_point(vw, sp, p);
                 if (o && !oct_reads_nonempty(o, tri, p))
                     continue; /* octree variants: a margin sample that adds nothing */
+                if (!o) {
+                    int32_t cell[3];
+                    float f[3];
+                    if (tri)
+                        smp_tri_base(p, cell, f);
+                    else
+                        smp_zoh_index(p, cell);
+                    if (!warp_cell_opaque(cv, tri, cell))
+                        continue; /* baseline: a margin sample of zero opacity */
+                }
                 warp_sample(cv, tri, p, &a, &c);
                 s->samples++;
                 s->margin++;
@@ -152,7 +177,6 @@ void warp_screen_build(const cls_vol *cv, const view_t *vw, const lay_t *l, warp
                     put(s, sp, a, c, lay_pe_of_voxel(l, q));
                 }
         margin_pass(cv, vw, l, tri, NULL, s);
-        MP2_ASSERT(s->delivered == (uint64_t)n * n * n);
         return;
     }
     /* Octree variants: each owner walks its node list (level-sorted) in order. */
@@ -1071,19 +1095,43 @@ void warp_frame_occ(const cls_vol *cv, const view_t *vw, const lay_t *l, warp_al
             ray_cells(n, tri, t01, sv.c, uz, cq, cf);
             uint32_t outside = ray_pes(l, sh, P, rpe, &mdepth);
             margin += outside;
-            if (!o) {
+            int32_t in = (int32_t)n;
+            if (!o && !outside) {
                 /* baseline: every screen voxel is sampled by its processor, an object voxel
-                 * or a margin processor (the PE of the nearest block) */
+                 * (or a margin processor, below) */
                 ray_sent(rpe, n, sent);
                 samples += n;
                 delivered += n;
-                marg_s += outside;
                 messages += precomposite ? ray_messages(l, rpe, 1) : n;
                 img[(size_t)j * n + i] = ray_pixel(&X, l, rpe, NULL, NULL, NULL, cq, cf,
                                                    precomposite, sg);
                 continue;
             }
-            int32_t in = (int32_t)n;
+            if (!o) {
+                /* a ray with margin processors (the PE of the nearest block): only those whose
+                 * sample reads a voxel of non-zero opacity run (margin_pass) */
+                for (uint32_t z = 0; z < n; z++) {
+                    src[z] = rpe[z];
+                    if ((uint32_t)qx[z] < n && (uint32_t)qy[z] < n && (uint32_t)qz[z] < n)
+                        continue;
+                    int32_t cell[3] = { cq[0][z], cq[1][z], cq[2][z] };
+                    if (warp_cell_opaque(cv, tri, cell)) {
+                        marg_s++;
+                        continue;
+                    }
+                    src[z] = WARP_NO_SRC;
+                }
+                for (uint32_t z = 0; z < n; z++)
+                    if (src[z] != WARP_NO_SRC) {
+                        sent[src[z]]++;
+                        samples++;
+                        delivered++;
+                    }
+                messages += ray_messages(l, src, precomposite);
+                img[(size_t)j * n + i] = ray_pixel(&X, l, src, NULL, NULL, NULL, cq, cf,
+                                                   precomposite, sg);
+                continue;
+            }
             for (uint32_t z = 0; z < n; z++) {
                 int32_t q[3] = { qx[z], qy[z], qz[z] };
                 int inside = (uint32_t)q[0] < n && (uint32_t)q[1] < n && (uint32_t)q[2] < n;

@@ -37,7 +37,23 @@ static void render(const vol_t *vol, const cls_tf *tf, double rx, double ry, dou
         else bal_none(&o, &l, &plan);
     }
     warp_screen_build(&cv, &vw, &l, alg, oct ? &o : NULL, oct ? &plan : NULL, &s);
-    if (!oct) assert_int_equal(s.delivered, (uint64_t)vol->n * vol->n * vol->n);
+    if (!oct) {
+        /* the baseline produces every screen voxel but the margin samples of zero opacity */
+        uint64_t none = 0;
+        for (int32_t z = 0; z < (int32_t)vol->n; z++)
+            for (int32_t y = 0; y < (int32_t)vol->n; y++)
+                for (int32_t x = 0; x < (int32_t)vol->n; x++) {
+                    size_t i = vol_index(vol->n, (uint32_t)x, (uint32_t)y, (uint32_t)z);
+                    if (s.src[i] != WARP_NO_SRC) continue;
+                    int32_t sp[3] = { x, y, z };
+                    float p[3], a, c;
+                    warp_point(&vw, sp, p);
+                    warp_sample(&cv, warp_trilinear(alg), p, &a, &c);
+                    assert_true(a == 0.0f);
+                    none++;
+                }
+        assert_int_equal(s.delivered + none, (uint64_t)vol->n * vol->n * vol->n);
+    }
     warp_composite(&l, &s, precomp, img, &f);
     warp_screen_free(&s);
     if (oct) {
@@ -166,6 +182,7 @@ static void test_composite_counts(void **state)
     (void)state;
     vol_t v;
     assert_int_equal(vol_phantom("sphere", 32, &v), 0);
+    for (size_t i = 0; i < (size_t)32 * 32; i++) v.v[i] = 200; /* slice z = 0: the faces */
     cls_tf tf = cls_tf_default();
     cls_vol cv;
     view_t vw;
@@ -177,10 +194,12 @@ static void test_composite_counts(void **state)
     view_init(&vw, 32, 10, 20, 30);
     assert_int_equal(lay_init(&l, 32, 4096), 0);
     warp_screen_build(&cv, &vw, &l, WARP_WT, NULL, NULL, &s);
+    /* margin processors run where they read the opaque slice, not elsewhere */
     assert_true(s.margin > 0);
+    assert_true(s.delivered < 32 * 32 * 32);
     warp_composite(&l, &s, 0, a, &f0);
     warp_composite(&l, &s, 1, b, &f1);
-    assert_int_equal(f0.messages, 32 * 32 * 32);
+    assert_int_equal(f0.messages, s.delivered);
     assert_true(f1.messages < f0.messages);
     assert_int_equal(f0.tree_steps, 32 * 32 * (l.bn[2] - 1));
     assert_true(maxdiff(a, b, sizeof a) <= 1);

@@ -5,7 +5,8 @@
  * the PE of the nearest block), so every screen voxel gets the contract's value.  Octree
  * variants interpolate once per node, at p = T⁻¹Mπ for the node's point π, and send that
  * value to the partners of all its voxels; empty space sends nothing (partners stay 0).
- * Margin processors hold no voxels and belong to no octree: every variant runs them.
+ * Margin processors hold no voxels and belong to no octree: every variant runs those whose
+ * sample reads a voxel of non-zero opacity (the others add nothing to the image).
  * Compositing stage: each PE composites the ray segments of its screen block front to back,
  * optionally first precompositing the runs of a segment that come from one source PE, then
  * the segments of each ray are combined by a binary tree of `over`.  All compositing is in
@@ -46,6 +47,11 @@ void warp_point(const view_t *vw, const int32_t s[3], float p[3]);
 /* Resample one point of the classified volume (zero-order or trilinear, f32 in the order of
  * include/mp2/sample.h; corners outside the cube count as 0). */
 void warp_sample(const cls_vol *cv, int trilinear, const float p[3], float *a, float *c);
+/* Does the sample whose lowest corner is q (smp_tri_base / smp_zoh_index) read a voxel of
+ * non-zero opacity (zero-order: the voxel q; trilinear: one of its 8 corners inside the
+ * cube)?  A baseline margin processor whose sample reads none is exactly 0 in opacity, adds
+ * nothing to a ray and is not run (the octree variants use oct_cell_nonempty instead). */
+int warp_cell_opaque(const cls_vol *cv, int trilinear, const int32_t q[3]);
 
 /* Warp: baseline (o == NULL) or octree variant (o with owners set by a balance plan, and the
  * plan's per-owner lists giving the processing order). */

@@ -47,7 +47,13 @@
  *              communication", Sect. 5; it fits the 64 KB at every size the paper ran).  A
  *              wrapped partner would need its 8 corners through the router on every step, so
  *              Wt keeps M unwrapped and runs margin processors for the uncovered screen voxels
- *              (on the PE of the nearest block).
+ *              (on the PE of the nearest block).  The paper's loop has none ("for all 3D
+ *              voxels", Fig. 4; M is one-to-one, Sect. 2), so only those the image needs run:
+ *              a margin sample whose voxels all have zero opacity is exactly 0 in opacity and
+ *              adds nothing to a ray ("C += (1-A) a c", an a of 0), so it is left out, as the
+ *              octree variants leave theirs out; the screen voxel keeps the 0 it starts with.
+ *              Which margin samples read a voxel of non-zero opacity is known when the
+ *              classification is (the PPS), like the octree.
  *   octree     Fig. 6: no margin processors in the paper's loop ("for all 3D voxels pi_i to be
  *              affected ... send(value, pi'_i)": only the voxels of the nodes send).  The
  *              contract still wants the uncovered screen voxels' samples, so the octree
@@ -201,11 +207,20 @@ static void measure(gen_ctx *g)
                     view_minv(g->vw, s, q);
                     if (view_inside(l->n, q) || !reads_cube(g, s))
                         continue;
+                    float p[3];
+                    smp_recon(&g->sv, s, p);
                     if (g->oct) {
-                        float p[3];
-                        smp_recon(&g->sv, s, p);
                         if (!oct_reads_nonempty(&g->os, g->tri, p))
                             continue; /* adds nothing (render/warp.c, margin_pass) */
+                    } else {
+                        int32_t cell[3];
+                        float f[3];
+                        if (g->tri)
+                            smp_tri_base(p, cell, f);
+                        else
+                            smp_zoh_index(p, cell);
+                        if (!warp_cell_opaque(&g->cv, g->tri, cell))
+                            continue; /* zero opacity: adds nothing (margin_pass) */
                     }
                     uint32_t pe = lay_pe_of_voxel(l, q);
                     if (pass == 1)
@@ -367,6 +382,14 @@ int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t 
     if (tf->shade) {
         free_ctx(&g);
         return mp2_error("trace generation supports unshaded classification only");
+    }
+    /* the voxels through the classification's tables: which margin samples can add to a
+     * ray (measure) */
+    g.cv.n = vol->n;
+    g.cv.v = vol->v;
+    for (unsigned v = 0; v < 256; v++) {
+        g.cv.lut_alpha[v] = cls_alpha(tf, v);
+        g.cv.lut_color[v] = cls_color(v);
     }
     if (g.oct) {
         oct_build(vol, l, o->threshold, &g.os); /* the margin needs it (measure) */

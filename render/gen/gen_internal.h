@@ -31,6 +31,7 @@ struct gen_ctx {
     smp_view sv;
     smp_tf tf;
     int tri;
+    cls_vol cv;             /* the voxels read through the classification's tables */
     /* margin processors, grouped by owner PE */
     uint32_t *mcount;       /* [pes] */
     uint32_t *mfirst;       /* [pes + 1] */
