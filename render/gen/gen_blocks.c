@@ -63,8 +63,6 @@ void gen_assign(gen_ctx *g, emit_t *e, int q[3])
             emit_rri(e, OP_shli, t, q[op->v], 2);
             emit_rri(e, OP_ldx32, t, t, (int32_t)g->a_shear[i] - 4 * g->qmin[i]);
             emit_rrr(e, OP_add, q[op->u], q[op->u], t);
-            if (g->wrap)
-                emit_rri(e, OP_andi, q[op->u], q[op->u], n1);
         }
     }
     emit_free(e, t);

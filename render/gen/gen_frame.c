@@ -9,11 +9,11 @@
  *
  *   1.0 PPS        every PE builds the classification tables (opacity, intensity per value)
  *   2.1 assign     each virtual processor π (a voxel of the PE's block, or a margin processor
- *                  outside the cube) computes its screen voxel π′ = Mπ by the shear steps
- *                  (for Wz each step wrapped around the cube).
+ *                  outside the cube) computes its screen voxel π′ = Mπ by the shear steps.
  *                  Margin processors exist for the screen voxels M's image of the cube does
- *                  not reach and whose sample reads a voxel of the cube; every other screen
- *                  voxel's sample is exactly 0, the value the screen block starts with.
+ *                  not reach and whose sample reads a voxel of non-zero opacity (octree: a
+ *                  non-empty one); every other screen voxel's sample is exactly 0 in opacity,
+ *                  the value the screen block starts with.
  *   2.2 recon      p = T⁻¹π′ in f32 (include/mp2/sample.h)
  *   2.3 resample   trilinear from the PE's stored block (block + ghost layer); Wz through
  *                  the router from the voxel's owner; octree zero-order from the stored block
@@ -32,28 +32,27 @@
  *              general interconnection network, which requires general communication"
  *              (Sect. 1): one router load (rldx8) of the voxel at floor(p + 0.5) from the PE
  *              that owns it; its blocks keep no ghost layer.
- *   Wz's M     "for any equiareal transform, the mapping M is provably one-to-one" (Sect. 2);
+ *   M          "for any equiareal transform, the mapping M is provably one-to-one" (Sect. 2);
  *              the paper does not say what happens to the screen voxels M's image of the cube
- *              leaves uncovered.  Silent, so: each shear step of M wraps around the cube
- *              (x' = x + round(a y) mod N is one-to-one on the cube itself), so every screen
- *              voxel has exactly one processor in the cube and no margin processors exist.
- *              The router does not care how far the partner is, and Wz reads its voxel
- *              through the router anyway, so the wrapped partners cost nothing extra.
+ *              leaves uncovered (its sheared cube does not cover the screen cube).  Silent,
+ *              so: one M for every variant, unwrapped, and margin processors (on the PE of
+ *              the nearest block) for the uncovered screen voxels.  The paper's loop has no
+ *              margin step ("2.0) VWS ... processors in parallel", Fig. 4; "for all 3D voxels
+ *              pi_i", Fig. 6), so only those the image needs run: a margin sample whose voxels
+ *              all have zero opacity is exactly 0 in opacity and adds nothing to a ray
+ *              (compositing C += (1 - A) a c, A += (1 - A) a: an a of 0 changes neither), so
+ *              it is left out and its screen voxel keeps the 0 it starts with.  Which margin
+ *              samples read a voxel of non-zero opacity is known once the classification is
+ *              (the PPS), as the octree is.  (An earlier program wrapped Wz's shear steps
+ *              around the cube, x' = x + round(a y) mod N, so that it had no margin step; with
+ *              the margins left out where they add nothing a wrap saves Wz at most 1-2 margin
+ *              steps per PE and costs an `andi` on every shear step of every voxel.)
  *   Wt         "Performing resampling and reading the values of its neighboring processors"
  *              (Sect. 2) and "For SIMD processing we have found it to be most efficient to
  *              keep a copy of the original voxels to simplify the interpolation" (Sect. 3):
  *              the 8 corners come from the PE's stored block with its ghost layer
  *              (overlapped storage: "expensive, but can be replaced with additional
- *              communication", Sect. 5; it fits the 64 KB at every size the paper ran).  A
- *              wrapped partner would need its 8 corners through the router on every step, so
- *              Wt keeps M unwrapped and runs margin processors for the uncovered screen voxels
- *              (on the PE of the nearest block).  The paper's loop has none ("for all 3D
- *              voxels", Fig. 4; M is one-to-one, Sect. 2), so only those the image needs run:
- *              a margin sample whose voxels all have zero opacity is exactly 0 in opacity and
- *              adds nothing to a ray ("C += (1-A) a c", an a of 0), so it is left out, as the
- *              octree variants leave theirs out; the screen voxel keeps the 0 it starts with.
- *              Which margin samples read a voxel of non-zero opacity is known when the
- *              classification is (the PPS), like the octree.
+ *              communication", Sect. 5; it fits the 64 KB at every size the paper ran).
  *   octree     Fig. 6: no margin processors in the paper's loop ("for all 3D voxels pi_i to be
  *              affected ... send(value, pi'_i)": only the voxels of the nodes send).  The
  *              contract still wants the uncovered screen voxels' samples, so the octree
@@ -125,8 +124,6 @@ static void track_m(gen_ctx *g, const int32_t q[3], int32_t out[3])
             int32_t k = v + vw->tab_lo;
             MP2_ASSERT(k >= 0 && k < vw->tab_len);
             p[op->u] += op->tab[k];
-            if (g->wrap)
-                p[op->u] &= n1;
         }
     }
     out[0] = p[0];
@@ -188,11 +185,11 @@ static void measure(gen_ctx *g)
         g->qmin[i] = INT32_MAX;
         g->qmax[i] = INT32_MIN;
     }
-    /* Margin processors: screen voxels whose processor M⁻¹s lies outside the cube.  With the
-     * wrapping M every screen voxel has its processor in the cube and there are none. */
+    /* Margin processors: screen voxels whose processor M⁻¹s lies outside the cube and whose
+     * sample can add to a ray. */
     g->mcount = mp2_calloc(l->pes, sizeof *g->mcount);
     g->mfirst = mp2_calloc(l->pes + 1, sizeof *g->mfirst);
-    for (int pass = 0; pass < (g->wrap ? 0 : 2); pass++) {
+    for (int pass = 0; pass < 2; pass++) {
         if (pass == 1) {
             for (uint32_t p = 0; p < l->pes; p++)
                 g->mfirst[p + 1] = g->mfirst[p] + g->mcount[p];
@@ -228,8 +225,6 @@ static void measure(gen_ctx *g)
                     g->mcount[pe]++;
                 }
     }
-    if (g->wrap)
-        g->mq = mp2_calloc(1, sizeof *g->mq);
     g->mmax = 0;
     for (uint32_t p = 0; p < l->pes; p++)
         if (g->mcount[p] > g->mmax)
@@ -378,7 +373,6 @@ int gen_frame(const vol_t *vol, const cls_tf *tf, const view_t *vw, const lay_t 
     g.rflag = g.rhome = -1;
     g.sink = o->precomposite ? &gen_sink_precomp : &gen_sink_send;
     g.vbase = g.vs0 = g.vs01 = -1;
-    g.wrap = o->alg == WARP_WZ;
     if (tf->shade) {
         free_ctx(&g);
         return mp2_error("trace generation supports unshaded classification only");

@@ -62,7 +62,6 @@ struct gen_ctx {
     int fast;               /* object axis stepped innermost (precompositing: along the ray) */
     int fast_rev;           /* 1: step that axis downward (its screen image runs toward -z) */
     const gen_sink *sink;   /* the sample stream of the warp stage */
-    int wrap;               /* 1: M's shear steps wrap around the cube (no margin processors) */
     /* static balancing: every node processed away from its home carries a brick, a copy of
      * its voxels with the ghost layer (edge + 2G per side), so a frame reads them locally */
     uint32_t *boff;         /* [nnodes in list order] byte offset of the node's brick in BRICK */
