@@ -45,9 +45,9 @@ static void test_larger_machines(void **state)
     (void)state;
     static const struct { const char *path; uint32_t pes, nx, issue, setup; } files[] = {
         {"sim/configs/mp2-64k.cfg", 65536, 256, 1, 8},
-        {"sim/configs/mp2-64k-cal.cfg", 65536, 256, 109, 22},
+        {"sim/configs/mp2-64k-cal.cfg", 65536, 256, 131, 8},
         {"sim/configs/mp2-1m.cfg", 1048576, 1024, 1, 8},
-        {"sim/configs/mp2-1m-cal.cfg", 1048576, 1024, 109, 22},
+        {"sim/configs/mp2-1m-cal.cfg", 1048576, 1024, 131, 8},
     };
     mp2_machine s16, c16;
     assert_int_equal(machine_load(&s16, "sim/configs/mp2-16k.cfg"), 0);
