@@ -144,7 +144,7 @@ void gen_processor(gen_ctx *g, emit_t *e, const gen_regs *R, int q[3]);
 /* 2.0 load the block origin registers (R, allocated here; free with gen_regs_free). */
 void gen_regs_load(gen_ctx *g, emit_t *e, gen_regs *R, int zero);
 void gen_regs_free(emit_t *e, gen_regs *R);
-/* 2.0 the margin processors of the PE (every variant runs them). */
+/* 2.0 the margin processors of the PE (those whose sample can add to a ray, measure()). */
 void gen_margin(gen_ctx *g, emit_t *e, const gen_regs *R, int zero);
 /* Plural block origin of PE number pe (registers o[3] allocated by the caller). */
 void gen_block_origin(gen_ctx *g, emit_t *e, int pe, int o[3]);
