@@ -890,13 +890,13 @@ static void test_chunked_damage(void **state)
     }
 }
 
-/* The committed traces' images are version 1 single streams: they load whole and by range,
+/* Committed traces whose images are version 1 single streams: they load whole and by range,
  * and the range reads agree with the whole image. */
 static void test_old_images_load(void **state)
 {
     (void)state;
     static const char *const traces[] = {"traces/core_image.trace", "traces/example.trace",
-                                         "traces/frames/head64_wt_1k.trace"};
+                                         "traces/frames/head64_wto_t10_none_4k.trace"};
     for (size_t t = 0; t < sizeof traces / sizeof traces[0]; t++) {
         mp2_program p;
         mp2_pmem_image img;
