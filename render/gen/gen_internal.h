@@ -31,6 +31,7 @@ struct gen_ctx {
     smp_view sv;
     smp_tf tf;
     int tri;
+    cls_vol cv;             /* the voxels read through the classification's tables */
     /* margin processors, grouped by owner PE */
     uint32_t *mcount;       /* [pes] */
     uint32_t *mfirst;       /* [pes + 1] */
@@ -61,7 +62,6 @@ struct gen_ctx {
     int fast;               /* object axis stepped innermost (precompositing: along the ray) */
     int fast_rev;           /* 1: step that axis downward (its screen image runs toward -z) */
     const gen_sink *sink;   /* the sample stream of the warp stage */
-    int wrap;               /* 1: M's shear steps wrap around the cube (no margin processors) */
     /* static balancing: every node processed away from its home carries a brick, a copy of
      * its voxels with the ghost layer (edge + 2G per side), so a frame reads them locally */
     uint32_t *boff;         /* [nnodes in list order] byte offset of the node's brick in BRICK */
@@ -144,7 +144,7 @@ void gen_processor(gen_ctx *g, emit_t *e, const gen_regs *R, int q[3]);
 /* 2.0 load the block origin registers (R, allocated here; free with gen_regs_free). */
 void gen_regs_load(gen_ctx *g, emit_t *e, gen_regs *R, int zero);
 void gen_regs_free(emit_t *e, gen_regs *R);
-/* 2.0 the margin processors of the PE (every variant runs them). */
+/* 2.0 the margin processors of the PE (those whose sample can add to a ray, measure()). */
 void gen_margin(gen_ctx *g, emit_t *e, const gen_regs *R, int zero);
 /* Plural block origin of PE number pe (registers o[3] allocated by the caller). */
 void gen_block_origin(gen_ctx *g, emit_t *e, int pe, int o[3]);
