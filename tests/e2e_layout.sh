@@ -12,17 +12,40 @@ set -u
 . "$(dirname "$0")/lib_e2e.sh"
 BUILD=${BUILD:-build}
 
-defined() { nm --defined-only "$1" 2>/dev/null | awk '$2 ~ /^[TDBRCVW]$/ {print $3}' | sort -u; }
-undefined() { nm -u "$1" 2>/dev/null | awk '{print $NF}' | sort -u; }
+# an object's defined (KIND def) or undefined (undef) symbols, sorted, in a file named by
+# symfile KIND OBJECT in $REPLY; load_symbols OBJECT... fills those files with two nm runs
+# (each nm run costs about a tenth of a second: one per object and kind would take seconds)
+mkdir -p "$tmp/nm"
+symfile() { REPLY="$tmp/nm/${2//\//_}.$1"; [ -f "$REPLY" ] || : >"$REPLY"; }
+load_symbols() {
+    local objs=() o k
+    for o in "$@"; do [ -f "$o" ] && objs+=("$o"); done
+    [ ${#objs[@]} -gt 0 ] || return 0
+    # nm -A: "OBJECT:ADDRESS TYPE NAME", and "OBJECT: U NAME" for an undefined one
+    { nm -A --defined-only "${objs[@]}" | awk '$2 ~ /^[TDBRCVW]$/ {print "def", $1, $3}'
+      nm -A -u "${objs[@]}" | awk '{print "undef", $1, $NF}'; } 2>/dev/null |
+    awk -v dir="$tmp/nm" '{ o = $2; sub(/:[^:]*$/, "", o); gsub(/\//, "_", o)
+                            print $3 > (dir "/" o "." $1) }'
+    for o in "${objs[@]}"; do
+        for k in def undef; do
+            symfile "$k" "$o"
+            sort -u -o "$REPLY" "$REPLY"
+        done
+    done
+}
 # needs A B...: A's undefined symbols that one of B... defines, one per line
 needs() {
-    local a=$1
+    local a=$1 b ua
     shift
-    local b
+    local defs=()
+    symfile undef "$a"
+    ua=$REPLY
     for b in "$@"; do
         [ "$b" = "$a" ] && continue
-        comm -12 <(undefined "$a") <(defined "$b")
+        symfile def "$b"
+        defs+=("$REPLY")
     done
+    sort -u "${defs[@]}" | comm -12 "$ua" -
 }
 # none_needed NAME A... -- B...: no A needs any B
 none_needed() {
@@ -54,6 +77,7 @@ for f in render/*.c; do [ "$f" = render/main.c ] || native+=("$R/$(basename "${f
 gen=()
 for f in render/gen/*.c; do gen+=("$G/$(basename "${f%.c}").o"); done
 stages=("$G/gen_stages.o" "$G/gen_octree.o" "$G/gen_precomp.o" "$G/gen_balance.o")
+load_symbols "${fmt[@]}" "${machine[@]}" "${native[@]}" "${gen[@]}"
 
 check "formats need nothing of the machine or the renderer" \
     none_needed formats "${fmt[@]}" -- "${machine[@]}" "${native[@]}" "${gen[@]}"
