@@ -7,39 +7,14 @@
 set -u
 . "$(dirname "$0")/lib_e2e.sh"
 
-# run TAG TRACE ARGS...: the outputs of one run in $tmp/TAG.*
-run() {
-    local tag=$1 tr=$2
-    shift 2
-    local img=()
-    grep -q '^\.output' "$tr" && img=(--image "$tmp/$tag.png")
-    "$BIN/mp2sim" "$tr" --quiet --stats "$tmp/$tag.json" --profile "$tmp/$tag.prof" \
-        --dump "$tmp/$tag.pmem" "${img[@]}" "$@" >"$tmp/$tag.out" 2>"$tmp/$tag.err"
-    echo $? >"$tmp/$tag.rc"
-    if [ -f "$tmp/$tag.json" ]; then
-        grep -v '"host"' "$tmp/$tag.json" >"$tmp/$tag.stats"
-        rm -f "$tmp/$tag.json"
-    fi
-}
-
-# same A B: every output of run A equals that of run B
-same() {
-    local a=$1 b=$2 x
-    for x in rc out err stats prof png pmem; do
-        if [ -f "$tmp/$a.$x" ] || [ -f "$tmp/$b.$x" ]; then
-            cmp -s "$tmp/$a.$x" "$tmp/$b.$x" || { echo "  $x differs" >&2; return 1; }
-        fi
-    done
-}
-
 compare() {
     local tr=$1 name
     name=$(basename "$tr" .trace)
     rm -f "$tmp"/plain.* "$tmp"/b1.* "$tmp"/b2.* "$tmp"/b3.*
-    run plain "$tr" --engine plain
-    run b1 "$tr" --threads 1
-    run b2 "$tr" --threads 2
-    run b3 "$tr" --threads 3 --block 100
+    sim_run plain "$tr" --engine plain
+    sim_run b1 "$tr" --threads 1
+    sim_run b2 "$tr" --threads 2
+    sim_run b3 "$tr" --threads 3 --block 100
     check "$name: blocked, 1 thread = plain" same plain b1
     check "$name: blocked, 2 threads = plain" same plain b2
     check "$name: blocked, 3 threads, 128-PE ranges = plain" same plain b3
@@ -52,29 +27,22 @@ done
 # registers holding one value on every PE (tests/data/uniform_*.trace): besides being equal
 # to the plain interpreter, the fault inside a uniform-address load names the lowest active
 # PE, and divisions by zero of uniform operands count once per active PE
-run b1 tests/data/uniform_fault.trace --threads 2
+sim_run b1 tests/data/uniform_fault.trace --threads 2
 check "uniform fault: exit 3" test "$(cat "$tmp/b1.rc")" = 3
 check "uniform fault: PE 10 at address 70000" grep -q \
     'uniform_fault.trace:15: fault at pc 7 (ldx32): PE 10: 4-byte access at address 70000 is outside PE memory (65536 bytes)' "$tmp/b1.err"
-run b1 tests/data/uniform_reduce.trace --threads 2
+sim_run b1 tests/data/uniform_reduce.trace --threads 2
 check "uniform divisions by zero: 2560" grep -q '"divide_by_zero": 2560,' "$tmp/b1.stats"
 
 # fresh frames: phantom head, 64^3, 1K PEs
-gen() {
-    local name=$1
-    shift
-    "$BIN/pwarp" --volume phantom:head --size 64 --pes 1024 --view 30,20,10 "$@" \
-        -o "$tmp/fresh_$name" >/dev/null 2>"$tmp/gen.err"
-    check "pwarp $name" test $? -eq 0
-}
-gen wz --alg wz
-gen wt --alg wt
-gen wt_pre --alg wt --precomposite
-gen wzo_none --alg wzo --threshold 10 --lb none
-gen wto_none --alg wto --threshold 10 --lb none
-gen wto_static --alg wto --threshold 10 --lb static
-gen wzo_dynamic --alg wzo --threshold 10 --lb dynamic
-gen wto_dynamic --alg wto --threshold 10 --lb dynamic
+gen_fresh wz --alg wz
+gen_fresh wt --alg wt
+gen_fresh wt_pre --alg wt --precomposite
+gen_fresh wzo_none --alg wzo --threshold 10 --lb none
+gen_fresh wto_none --alg wto --threshold 10 --lb none
+gen_fresh wto_static --alg wto --threshold 10 --lb static
+gen_fresh wzo_dynamic --alg wzo --threshold 10 --lb dynamic
+gen_fresh wto_dynamic --alg wto --threshold 10 --lb dynamic
 for tr in "$tmp"/fresh_*.trace; do
     compare "$tr"
 done
