@@ -1,10 +1,33 @@
 #!/usr/bin/env bash
 # bin/mp2sim-mpi on 1, 2 and 4 ranks gives bin/mp2sim's results byte for byte: exit status,
 # messages (less the program's name), stats (less the "host" object), profile, image and
-# end-state dump, on every committed trace and on freshly generated small frames of every
-# variant (wz, wt, wzo/wto with static and dynamic balancing, precompositing); the timeline
-# and the per-PE table too; and a rank count that cannot split the machine is one line and
-# exit status 2.  Needs Open MPI's mpirun (tools/deps.txt); 4 ranks run oversubscribed.
+# end-state dump, on the committed traces, on freshly generated small frames and on hand-made
+# traces; the timeline and the per-PE table too; and a rank count that cannot split the machine
+# is one line and exit status 2.  Needs Open MPI's mpirun (tools/deps.txt); 4 ranks run
+# oversubscribed.  Every mpirun costs a second or more on a 2-core host (4 ranks of a frame's
+# long loops of collectives, many more), so each case runs where it tells something:
+#   2 and 4 ranks (every rank boundary inside the machine's rows: the X-net, router and
+#     reduction traffic between ranks, faults on a rank past the first):
+#       every committed trace (traces/*.trace, traces/frames/), but the 4K balance pass
+#         (head64_wto_t10_static_4k.balance: 336 rounds of collectives) on 2 ranks only; the
+#         balance pass runs on 4 ranks in the fresh 1K wzo static frame
+#       fresh frames (phantom head 64³, 1K PEs, another view than the committed ones): wzo
+#         static (and its balance pass), wzo dynamic, wto dynamic precomposited; wz, wt, wt
+#         precomposited, wto static and wto dynamic are committed frames
+#       the hand-made traces: every network instruction at distances past a rank's rows,
+#         collisions, every reduction; memory faults and divisions by zero in held runs, the
+#         faulting PE on the second rank of 4; a router send past the last PE
+#   1 rank: example, core_fault, head64_wz_1k (a frame: .pmem input, image) and the hand-made
+#     traces (every network instruction and fault kind)
+#   4 ranks: the microbenchmarks at 1K (X-net distances 1..64 against a rank's 8 rows, router,
+#     reductions) and at 16K the router, the reductions and X-net distances 32 and 64 (a
+#     rank's 32 rows, and two ranks)
+#   the timeline and the per-PE table (instructions one at a time), on 2 and 4 ranks:
+#     core_fault, and the fresh wzo static frame (this frame only so: the others run the
+#     blocked way); the plain interpreter on 2 ranks: the same two
+# E2E_MPI_FULL=1 runs all of the above on 1, 2 and 4 ranks, with every microbenchmark, the fresh
+# wz, wt, wt precomposited, wto static and wto dynamic frames, and the wzo static frame the
+# blocked way too.
 set -u
 . "$(dirname "$0")/lib_e2e.sh"
 
@@ -19,91 +42,82 @@ export OMPI_MCA_btl_vader_single_copy_mechanism=none # no ptrace rights needed (
 MPIRUN=(env "ASAN_OPTIONS=${ASAN_OPTIONS:+$ASAN_OPTIONS:}detect_leaks=0"
         mpirun -q --oversubscribe --bind-to none --mca mpi_yield_when_idle 1)
 
+full=${E2E_MPI_FULL:-}
+
 # run TAG TRACE RANKS ARGS...: the outputs of one run in $tmp/TAG.* (RANKS 0: bin/mp2sim)
 run() {
     local tag=$1 tr=$2 k=$3
     shift 3
-    local img=() cmd=("$BIN/mp2sim")
-    grep -q '^\.output' "$tr" && img=(--image "$tmp/$tag.png")
-    [ "$k" -gt 0 ] && cmd=("${MPIRUN[@]}" -np "$k" "$BIN/mp2sim-mpi")
-    "${cmd[@]}" "$tr" --quiet --stats "$tmp/$tag.json" --profile "$tmp/$tag.prof" \
-        --dump "$tmp/$tag.pmem" "${img[@]}" --threads 1 "$@" >"$tmp/$tag.out" 2>"$tmp/$tag.err"
-    echo $? >"$tmp/$tag.rc"
-    sed -i 's/^mp2sim-mpi: /mp2sim: /' "$tmp/$tag.err"
-    if [ -f "$tmp/$tag.json" ]; then
-        grep -v '"host"' "$tmp/$tag.json" >"$tmp/$tag.stats"
-        rm -f "$tmp/$tag.json"
-    fi
+    local SIM=("$BIN/mp2sim")
+    [ "$k" -gt 0 ] && SIM=("${MPIRUN[@]}" -np "$k" "$BIN/mp2sim-mpi")
+    sim_run "$tag" "$tr" --threads 1 "$@"
 }
 
-# same A B: every output of run A equals that of run B
-same() {
-    local a=$1 b=$2 x
-    for x in rc out err stats prof png pmem tl tsv; do
-        if [ -f "$tmp/$a.$x" ] || [ -f "$tmp/$b.$x" ]; then
-            cmp -s "$tmp/$a.$x" "$tmp/$b.$x" || { echo "  $x differs" >&2; return 1; }
-        fi
-    done
-}
-
+# compare TRACE RANKS [tl]: bin/mp2sim's outputs and those of mp2sim-mpi on each rank count
+# of RANKS ("1 2 4" under E2E_MPI_FULL); with tl, the timeline and the per-PE table too (and
+# the instructions one at a time, as those outputs make them run)
 compare() {
-    local tr=$1 name k
+    local tr=$1 ranks=$2 tl=${3:-} name k tag
     name=$(basename "$tr" .trace)
+    [ -n "$full" ] && ranks="1 2 4"
     rm -f "$tmp"/one.* "$tmp"/np*.*
-    run one "$tr" 0
-    for k in ${RANKS:-1 2 4}; do
-        run "np$k" "$tr" "$k"
-        check "$name: $k rank(s) = mp2sim" same one "np$k"
+    for k in 0 $ranks; do
+        tag=np$k
+        [ "$k" = 0 ] && tag=one
+        local more=()
+        [ -n "$tl" ] && more=(--timeline "$tmp/$tag.tl" --pe-stats "$tmp/$tag.tsv")
+        run "$tag" "$tr" "$k" "${more[@]}"
+        [ "$k" = 0 ] ||
+            check "$name: $k rank(s) = mp2sim${tl:+, timeline and per-PE table too}" same one "$tag"
     done
+}
+
+# plain TRACE: the plain interpreter on 2 ranks = on bin/mp2sim
+plain() {
+    local name
+    name=$(basename "$1" .trace)
+    rm -f "$tmp"/one.* "$tmp"/np*.*
+    run one "$1" 0 --engine plain
+    run np2 "$1" 2 --engine plain
+    check "$name: plain interpreter, 2 ranks = mp2sim" same one np2
 }
 
 for tr in traces/*.trace traces/frames/*.trace; do
-    compare "$tr"
+    case $(basename "$tr" .trace) in
+    example | core_fault | head64_wz_1k) compare "$tr" "1 2 4" ;;
+    head64_wto_t10_static_4k.balance) compare "$tr" 2 ;;
+    *) compare "$tr" "2 4" ;;
+    esac
 done
-# the microbenchmarks (one kernel at many distances and sizes) on 4 ranks, the finest split
-# (E2E_MPI_BENCH_RANKS="1 2 4" for all three; each mpirun costs about a second)
-for tr in traces/bench/*.trace; do
-    RANKS=${E2E_MPI_BENCH_RANKS:-4} compare "$tr"
+compare traces/core_fault.trace "2 4" tl
+plain traces/core_fault.trace
+
+bench=(traces/bench/*_1k*.trace traces/bench/reduce_16k.trace traces/bench/router_16k.trace
+       traces/bench/xnet_16k_d32.trace traces/bench/xnet_16k_d64.trace)
+[ -n "$full" ] && bench=(traces/bench/*.trace)
+for tr in "${bench[@]}"; do
+    compare "$tr" 4
 done
 
-# fresh frames: phantom head, 64^3, 1K PEs, every variant
-gen() {
-    local name=$1
-    shift
-    "$BIN/pwarp" --volume phantom:head --size 64 --pes 1024 --view 30,20,10 "$@" \
-        -o "$tmp/fresh_$name" >/dev/null 2>"$tmp/gen.err"
-    check "pwarp $name" test $? -eq 0
-}
-gen wz --alg wz
-gen wt --alg wt
-gen wt_pre --alg wt --precomposite
-gen wzo_static --alg wzo --threshold 10 --lb static
-gen wto_static --alg wto --threshold 10 --lb static
-gen wzo_dynamic --alg wzo --threshold 10 --lb dynamic
-gen wto_dynamic --alg wto --threshold 10 --lb dynamic
-gen wto_dynamic_pre --alg wto --threshold 10 --lb dynamic --precomposite
+gen_fresh wzo_static --alg wzo --threshold 10 --lb static
+gen_fresh wzo_dynamic --alg wzo --threshold 10 --lb dynamic
+gen_fresh wto_dynamic_pre --alg wto --threshold 10 --lb dynamic --precomposite
+if [ -n "$full" ]; then
+    gen_fresh wz --alg wz
+    gen_fresh wt --alg wt
+    gen_fresh wt_pre --alg wt --precomposite
+    gen_fresh wto_static --alg wto --threshold 10 --lb static
+    gen_fresh wto_dynamic --alg wto --threshold 10 --lb dynamic
+fi
 for tr in "$tmp"/fresh_*.trace; do
-    compare "$tr"
+    case $tr in
+    */fresh_wzo_static.trace)
+        [ -n "$full" ] && compare "$tr" "2 4"
+        compare "$tr" "2 4" tl ;;
+    *) compare "$tr" "2 4" ;;
+    esac
 done
-
-# the timeline and the per-PE table (one instruction at a time), and the plain interpreter
-tl_compare() {
-    local tr=$1 name k
-    name=$(basename "$tr" .trace)
-    rm -f "$tmp"/one.* "$tmp"/np*.*
-    for k in 0 2 4; do
-        local tag=np$k
-        [ "$k" = 0 ] && tag=one
-        run "$tag" "$tr" "$k" --timeline "$tmp/$tag.tl" --pe-stats "$tmp/$tag.tsv"
-        [ "$k" -gt 0 ] && check "$name: timeline and per-PE table, $k ranks = mp2sim" same one "$tag"
-    done
-    rm -f "$tmp"/one.* "$tmp"/np*.*
-    run one "$tr" 0 --engine plain
-    run np2 "$tr" 2 --engine plain
-    check "$name: plain interpreter, 2 ranks = mp2sim" same one np2
-}
-tl_compare traces/core_fault.trace
-tl_compare "$tmp/fresh_wto_dynamic.trace"
+plain "$tmp/fresh_wzo_static.trace"
 
 # hand-made traces: every network at distances past a rank's rows, faults in held runs
 cat >"$tmp/hand_net.trace" <<'T'
@@ -146,7 +160,7 @@ cat >"$tmp/hand_net.trace" <<'T'
     raddf s10, r3
     halt
 T
-compare "$tmp/hand_net.trace"
+compare "$tmp/hand_net.trace" "1 2 4"
 cat >"$tmp/hand_fault.trace" <<'T'
 .mp2trace 1
 .machine pes=4096 pmem=256
@@ -162,7 +176,7 @@ cat >"$tmp/hand_fault.trace" <<'T'
     ldx32 r4, r3, 0               ; PE 1639 on: outside 64 KB (on the second rank of 4)
     halt
 T
-compare "$tmp/hand_fault.trace"
+compare "$tmp/hand_fault.trace" "1 2 4"
 cat >"$tmp/hand_route.trace" <<'T'
 .mp2trace 1
 .machine pes=1024
@@ -174,7 +188,7 @@ cat >"$tmp/hand_route.trace" <<'T'
     endif
     halt
 T
-compare "$tmp/hand_route.trace"
+compare "$tmp/hand_route.trace" "1 2 4"
 
 # a rank count that does not split the machine: one line from rank 0, exit 2
 "${MPIRUN[@]}" -np 3 "$BIN/mp2sim-mpi" traces/example.trace --quiet >"$tmp/bad.out" 2>"$tmp/bad.err"
