@@ -1019,6 +1019,30 @@ static int write_diff(FILE *fp, diff_run *d, run *ra, run *rb, const char *title
     return 0;
 }
 
+/* The page into OUT by a temporary file renamed into place (never half a report): one run's
+ * page when D is NULL, else D's comparison of RA and RB.  MP2_EXIT_OK; MP2_EXIT_INPUT when a
+ * section cannot be made of its inputs (and nothing is written); MP2_EXIT_INTERNAL when OUT
+ * cannot be opened or committed. */
+static int write_report(const char *out, diff_run *d, run *ra, run *rb, const char *title,
+                        size_t top)
+{
+    mp2_outfile o;
+    if (mp2_out_open(&o, out) != 0)
+        return MP2_EXIT_INTERNAL;
+    if ((d ? write_diff(o.fp, d, ra, rb, title, top) : write_single(o.fp, ra, title)) != 0) {
+        mp2_out_abort(&o);
+        return MP2_EXIT_INPUT;
+    }
+    return mp2_out_commit(&o) == 0 ? MP2_EXIT_OK : MP2_EXIT_INTERNAL;
+}
+
+/* the last component of PATH */
+static const char *file_name(const char *path)
+{
+    const char *slash = strrchr(path, '/');
+    return slash ? slash + 1 : path;
+}
+
 /* ---- the verb ---- */
 
 static int usage_error(const char *what)
@@ -1090,23 +1114,14 @@ int tinspect_report(int argc, char **argv)
         return usage_error("the -b options are for --diff");
     int rc = MP2_EXIT_INPUT;
     char deftitle[1200];
-    mp2_outfile o;
     if (!diff) {
         side sd;
         if (diff_side_open(&sd, pos[1], pos[0]) != 0)
             return MP2_EXIT_INPUT;
         ra.sd = &sd;
         if (load_run(&ra) == 0) {
-            const char *base = strrchr(pos[0], '/');
-            snprintf(deftitle, sizeof deftitle, "mp2sim report: %s", base ? base + 1 : pos[0]);
-            if (mp2_out_open(&o, out) == 0) {
-                if (write_single(o.fp, &ra, title ? title : deftitle) != 0)
-                    mp2_out_abort(&o);
-                else
-                    rc = mp2_out_commit(&o) == 0 ? MP2_EXIT_OK : MP2_EXIT_INTERNAL;
-            } else {
-                rc = MP2_EXIT_INTERNAL;
-            }
+            snprintf(deftitle, sizeof deftitle, "mp2sim report: %s", file_name(pos[0]));
+            rc = write_report(out, NULL, &ra, NULL, title ? title : deftitle, 0);
         }
         free_run(&ra);
         diff_side_close(&sd);
@@ -1122,17 +1137,9 @@ int tinspect_report(int argc, char **argv)
     if (load_run(&ra) == 0 && load_run(&rb) == 0) {
         const char *ta = d.A.pf.trace[0] ? d.A.pf.trace : pos[0];
         const char *tb = d.B.pf.trace[0] ? d.B.pf.trace : pos[1];
-        const char *ba = strrchr(ta, '/'), *bb = strrchr(tb, '/');
-        snprintf(deftitle, sizeof deftitle, "mp2sim report: A %s vs B %s", ba ? ba + 1 : ta,
-                 bb ? bb + 1 : tb);
-        if (mp2_out_open(&o, out) == 0) {
-            if (write_diff(o.fp, &d, &ra, &rb, title ? title : deftitle, (size_t)top) != 0)
-                mp2_out_abort(&o);
-            else
-                rc = mp2_out_commit(&o) == 0 ? MP2_EXIT_OK : MP2_EXIT_INTERNAL;
-        } else {
-            rc = MP2_EXIT_INTERNAL;
-        }
+        snprintf(deftitle, sizeof deftitle, "mp2sim report: A %s vs B %s", file_name(ta),
+                 file_name(tb));
+        rc = write_report(out, &d, &ra, &rb, title ? title : deftitle, (size_t)top);
     }
     free_run(&ra);
     free_run(&rb);
