@@ -134,23 +134,6 @@ void view_m(const view_t *vw, const int32_t q[3], int32_t out[3])
     out[0] = p[0]; out[1] = p[1]; out[2] = p[2];
 }
 
-void view_minv(const view_t *vw, const int32_t s[3], int32_t out[3])
-{
-    int32_t p[3] = { s[0], s[1], s[2] };
-    int32_t n1 = (int32_t)vw->n - 1;
-    for (int i = vw->nops - 1; i >= 0; i--) {
-        const view_op *o = &vw->ops[i];
-        if (o->kind == VIEW_QUARTER) {
-            int32_t v = p[o->v];
-            p[o->v] = n1 - p[o->u];
-            p[o->u] = v;
-        } else {
-            p[o->u] -= shift(vw, o, p[o->v]);
-        }
-    }
-    out[0] = p[0]; out[1] = p[1]; out[2] = p[2];
-}
-
 void view_minv_steps(const view_t *vw, int first, int last, int32_t p[3])
 {
     int32_t n1 = (int32_t)vw->n - 1;
@@ -164,6 +147,13 @@ void view_minv_steps(const view_t *vw, int first, int last, int32_t p[3])
             p[o->u] -= shift(vw, o, p[o->v]);
         }
     }
+}
+
+void view_minv(const view_t *vw, const int32_t s[3], int32_t out[3])
+{
+    int32_t p[3] = { s[0], s[1], s[2] };
+    view_minv_steps(vw, 0, vw->nops - 1, p);
+    out[0] = p[0]; out[1] = p[1]; out[2] = p[2];
 }
 
 void view_minv_many(const view_t *vw, int32_t *p[3], uint32_t count)
