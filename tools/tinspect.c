@@ -10,6 +10,7 @@
 #include "mp2/profile.h"
 #include "mp2/trace.h"
 #include "mp2/util.h"
+#include "tinspect_args.h"
 #include "tinspect_diff.h"
 
 static void usage(FILE *fp)
@@ -582,28 +583,43 @@ static int cmd_pmem(int argc, char **argv)
 
 /* ---- imgdiff ---- */
 
+int tinspect_two_files(int argc, char **argv, const char *opt, int64_t lo, int64_t hi,
+                       long *val, const char *files[2], const char **bad)
+{
+    int nf = 0;
+    *bad = NULL;
+    for (int i = 0; i < argc; i++) {
+        if (strcmp(argv[i], opt) == 0 && i + 1 < argc) {
+            int64_t v;
+            if (mp2_parse_i64(argv[++i], lo, hi, &v) != 0) {
+                *bad = argv[i];
+                return ARGS_BAD_VALUE;
+            }
+            *val = (long)v;
+        } else if (nf < 2 && argv[i][0] != '-') {
+            files[nf++] = argv[i];
+        } else {
+            *bad = argv[i];
+            return ARGS_UNEXPECTED;
+        }
+    }
+    return nf == 2 ? 0 : ARGS_COUNT;
+}
+
 static int cmd_imgdiff(int argc, char **argv)
 {
     long tol = 1;
-    const char *f[2] = {NULL, NULL};
-    int nf = 0;
-    for (int i = 0; i < argc; i++) {
-        if (strcmp(argv[i], "--tol") == 0 && i + 1 < argc) {
-            int64_t v;
-            if (mp2_parse_i64(argv[++i], 0, 255, &v) == 0)
-                tol = (long)v;
-            else {
-                mp2_error("imgdiff: --tol needs 0..255, got '%s'", argv[i]);
-                return MP2_EXIT_INPUT;
-            }
-        } else if (nf < 2 && argv[i][0] != '-') {
-            f[nf++] = argv[i];
-        } else {
-            mp2_error("imgdiff: unexpected argument '%s' (see tinspect --help)", argv[i]);
-            return MP2_EXIT_INPUT;
-        }
-    }
-    if (nf != 2) {
+    const char *f[2] = {NULL, NULL}, *bad;
+    switch (tinspect_two_files(argc, argv, "--tol", 0, 255, &tol, f, &bad)) {
+    case 0:
+        break;
+    case ARGS_BAD_VALUE:
+        mp2_error("imgdiff: --tol needs 0..255, got '%s'", bad);
+        return MP2_EXIT_INPUT;
+    case ARGS_UNEXPECTED:
+        mp2_error("imgdiff: unexpected argument '%s' (see tinspect --help)", bad);
+        return MP2_EXIT_INPUT;
+    default:
         mp2_error("imgdiff: expected two PNG files (see tinspect --help)");
         return MP2_EXIT_INPUT;
     }

@@ -9,6 +9,7 @@
 #include "mp2/profile.h"
 #include "mp2/trace.h"
 #include "mp2/util.h"
+#include "tinspect_args.h"
 
 /* Check that a profile was taken of this trace: same instruction count, same opcode at
  * every pc.  One message and -1 if not. */
@@ -145,26 +146,15 @@ static void print_top(const mp2_program *p, const mp2_profile *pf, uint32_t *ord
 
 int tinspect_hot(int argc, char **argv)
 {
-    const char *files[2] = {NULL, NULL};
-    int nfiles = 0;
+    const char *files[2] = {NULL, NULL}, *bad;
     long top = 10;
-    for (int i = 1; i < argc; i++) {
-        if (strcmp(argv[i], "-n") == 0 && i + 1 < argc) {
-            int64_t v;
-            if (mp2_parse_i64(argv[++i], 1, INT32_MAX, &v) == 0)
-                top = (long)v;
-            else {
-                mp2_error("hot: -n needs a positive number, not '%s'", argv[i]);
-                return MP2_EXIT_INPUT;
-            }
-        } else if (nfiles < 2 && argv[i][0] != '-') {
-            files[nfiles++] = argv[i];
-        } else {
-            mp2_error("hot: expected FILE.trace FILE.prof [-n N]");
-            return MP2_EXIT_INPUT;
-        }
-    }
-    if (nfiles != 2) {
+    switch (tinspect_two_files(argc - 1, argv + 1, "-n", 1, INT32_MAX, &top, files, &bad)) {
+    case 0:
+        break;
+    case ARGS_BAD_VALUE:
+        mp2_error("hot: -n needs a positive number, not '%s'", bad);
+        return MP2_EXIT_INPUT;
+    default:
         mp2_error("hot: expected FILE.trace FILE.prof [-n N]");
         return MP2_EXIT_INPUT;
     }
