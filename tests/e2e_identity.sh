@@ -49,23 +49,7 @@ done
 
 # held instructions that fault or outgrow the host layout: the earliest instruction wins,
 # at its lowest PE, though later ranges of PEs fault earlier in the run
-cat >"$tmp/hand_fault.trace" <<'T'
-.mp2trace 1
-.machine pes=4096 pmem=256
-    iproc r0
-    muli r1, r0, 4
-    gti r2, r0, 3000
-    li r5, 0
-    div r6, r0, r5
-    if r2
-        stx32 r0, r1, 0           ; beyond the declared 256 bytes: the layout grows
-    endif
-    muli r3, r0, 40
-    ldx32 r4, r3, 0               ; PE 1639 on: outside 64 KB
-    muli r3, r0, 16
-    ldx32 r4, r3, 0               ; later, and from PE 4096 on: never faults
-    halt
-T
+hand_fault "$tmp/hand_fault.trace"
 cat >"$tmp/hand_grow.trace" <<'T'
 .mp2trace 1
 .machine pes=4096 pmem=256

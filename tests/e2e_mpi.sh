@@ -161,21 +161,7 @@ cat >"$tmp/hand_net.trace" <<'T'
     halt
 T
 compare "$tmp/hand_net.trace" "1 2 4"
-cat >"$tmp/hand_fault.trace" <<'T'
-.mp2trace 1
-.machine pes=4096 pmem=256
-    iproc r0
-    muli r1, r0, 4
-    gti r2, r0, 3000
-    li r5, 0
-    div r6, r0, r5
-    if r2
-        stx32 r0, r1, 0           ; beyond the declared 256 bytes: the layout grows
-    endif
-    muli r3, r0, 40
-    ldx32 r4, r3, 0               ; PE 1639 on: outside 64 KB (on the second rank of 4)
-    halt
-T
+hand_fault "$tmp/hand_fault.trace"
 compare "$tmp/hand_fault.trace" "1 2 4"
 cat >"$tmp/hand_route.trace" <<'T'
 .mp2trace 1

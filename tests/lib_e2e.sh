@@ -58,3 +58,26 @@ gen_fresh() {
         -o "$tmp/fresh_$name" >/dev/null 2>"$tmp/gen.err"
     check "pwarp $name" test $? -eq 0
 }
+
+# hand_fault FILE: a trace whose held instructions fault or outgrow the host layout (4K PEs):
+# divisions by zero, stores past the declared 256 bytes from PE 3001 on, a load outside 64 KB
+# from PE 1639 on, and a later load that would fault only from PE 4096 on (never)
+hand_fault() {
+    cat >"$1" <<'T'
+.mp2trace 1
+.machine pes=4096 pmem=256
+    iproc r0
+    muli r1, r0, 4
+    gti r2, r0, 3000
+    li r5, 0
+    div r6, r0, r5
+    if r2
+        stx32 r0, r1, 0           ; beyond the declared 256 bytes: the layout grows
+    endif
+    muli r3, r0, 40
+    ldx32 r4, r3, 0               ; PE 1639 on: outside 64 KB (on the second rank of 4)
+    muli r3, r0, 16
+    ldx32 r4, r3, 0               ; later, and from PE 4096 on: never faults
+    halt
+T
+}
