@@ -3,7 +3,8 @@
 # byte for byte: exit status, stderr, stats JSON (less its "host" object, the only part that
 # is not deterministic), profile TSV, end-state dump (.pmem, by content: see below) and, where
 # the trace names an .output, the image PNG.  One line per trace, then "identity: N traces, M differ".  Then, if
-# both folders hold pwarp, it regenerates a few frames with each (head phantom 64³, 1024 PEs:
+# both folders hold pwarp, it regenerates a few frames with each (head phantom 64³, 1024 PEs,
+# an oblique view so that the shear steps are exercised:
 # wz, wt, wzo with --lb static, wto with --lb dynamic --precomposite) and compares every file
 # written (.trace, .pmem, PNGs, the JSON less "host"): "identity: N frames, M differ".
 # .pmem files are compared by what they hold (PE count, bytes per PE, CRC-32 of the memory
@@ -93,7 +94,7 @@ if [ -x "$A/pwarp" ] && [ -x "$B/pwarp" ]; then
             mkdir -p "$out/frames/$side"
             # the same relative prefix on both sides: the JSON names the files it wrote
             (cd "$out/frames/$side" && "$bin/pwarp" --volume phantom:head --size 64 --pes 1024 \
-                $args -o "$name" > "$name.stdout" 2> "$name.stderr"; echo $? > "$name.rc")
+                --view 30,20,10 $args -o "$name" > "$name.stdout" 2> "$name.stderr"; echo $? > "$name.rc")
             for j in "$out/frames/$side/$name".json "$out/frames/$side/$name".*.json; do
                 [ -f "$j" ] && strip_host "$j"
             done
