@@ -125,8 +125,15 @@ status 0 "mp2sim after a killed run" "$SIM" "$T" --quiet --stats "$tmp/o/k.json"
 check "stale .tmp removed" test ! -e "$tmp/o/k.json.tmp.$deadpid"
 check "a live process's .tmp kept" test -e "$tmp/o/k.json.tmp.$$"
 rm -f "$tmp/o/k.json.tmp.$$"
-# SIGTERM / SIGINT while the outputs are pending: the process dies of the signal, no .tmp left
+# SIGTERM / SIGINT while the outputs are pending: the process dies of the signal, no .tmp left.
+# A shell started with SIGINT ignored (a background job of a non-interactive shell, e.g.
+# `nohup make test &`) cannot give it back to its children, and pwarp rightly keeps an
+# ignored SIGINT ignored: the SIGINT case is then skipped, with a line saying so.
 for sig in TERM INT; do
+    if [ $sig = INT ] && [ "$(trap -p INT)" = "trap -- '' SIGINT" ]; then
+        echo "e2e_robust: SIGINT is ignored in this shell (started as a background job): its case is skipped"
+        continue
+    fi
     mkdir -p "$tmp/s$sig"
     (trap - INT; exec "$PW" --size 128 --pes 1024 --alg wt -o "$tmp/s$sig/x" >/dev/null 2>&1) &
     pid=$!
