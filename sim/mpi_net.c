@@ -448,12 +448,8 @@ static int op_rstx(mp2_sim *s, const mp2_insn *in, unsigned width, uint64_t *cyc
     exchange(c, tot);
     const size_t nmsg = tot / 3;
     /* the units written into, materialised first */
-    for (size_t i = 0; i < tot; i += 3) {
-        const uint32_t a = c->rbuf[i + 1];
-        if (pe_uniform_unit(pe, a >> MP2_UNIT_SHIFT) ||
-            pe_uniform_unit(pe, (a + width - 1) >> MP2_UNIT_SHIFT))
-            pe_materialise_bytes(pe, a, width);
-    }
+    for (size_t i = 0; i < tot; i += 3)
+        pe_materialise_access(pe, c->rbuf[i + 1], width);
     size_t hs = 16;
     while (hs < 4 * nmsg)
         hs *= 2;

@@ -514,10 +514,7 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     for (uint32_t p = 0; p < m->pes; p++) {
         if (!active[p])
             continue;
-        const uint32_t a = addr[p] + imm;
-        if (pe_uniform_unit(pe, a >> MP2_UNIT_SHIFT) ||
-            pe_uniform_unit(pe, (a + width - 1) >> MP2_UNIT_SHIFT))
-            pe_materialise_bytes(pe, a, width);
+        pe_materialise_access(pe, addr[p] + imm, width);
     }
     if (++n->hepoch == 0) {
         for (uint32_t i = 0; i < n->hsize; i++)

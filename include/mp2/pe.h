@@ -135,6 +135,14 @@ void pe_write_all(mp2_pe *pe, uint32_t a, const void *src, size_t n);
 void pe_materialise(mp2_pe *pe, uint32_t u);
 /* Materialise the units holding bytes [a, a + n). */
 void pe_materialise_bytes(mp2_pe *pe, uint32_t a, uint32_t n);
+/* Make one access of width <= MP2_UNIT bytes at a writable: it spans at most two units, so
+ * the look-up is inline and the call made only when one of them is still uniform. */
+static inline void pe_materialise_access(mp2_pe *pe, uint32_t a, unsigned width)
+{
+    if (pe_uniform_unit(pe, a >> MP2_UNIT_SHIFT) ||
+        pe_uniform_unit(pe, (a + width - 1) >> MP2_UNIT_SHIFT))
+        pe_materialise_bytes(pe, a, width);
+}
 /* Materialise the units a lane part asked for (LANE_GROW). */
 void pe_materialise_need(mp2_pe *pe, mp2_lane *lx);
 /* PEs [p0, p1)'s bytes [0, bytes) PE-major into out ((p1 - p0) x bytes). */
