@@ -4,7 +4,9 @@
  * gives pwarp's native image within one grey level, every screen sample bit-identical to the
  * native warp's (without precompositing), and no router collisions.  The static balancing
  * preprocess trace leaves exactly the host plan's node lists; octree variants of 256³ on 4K
- * PEs fail at generation for lack of PE memory while the baseline fits. */
+ * PEs fail at generation for lack of PE memory while the baseline fits.  The compositing
+ * stage has the scan's levels and its instruction count per ray segment at 1K and 16K PEs,
+ * the same at every threshold. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -288,12 +290,98 @@ static void test_memory(void **state)
     vol_free(&vol);
 }
 
+/* The compositing stage's structure and cost (gen_stages.c): the segmented scan of `over`
+ * runs log2(zx) levels east at distances 1, 2, ... then log2(zy) south, two X-net moves a
+ * level; the region executes 2 + 2 L flag instructions once, then per ray segment of the
+ * screen block 4 + 6 (bs[2] − 1) for its samples, 7 L for the scan and 5 for the pixel; and
+ * it costs the same at every threshold, the octree's as the baseline's. */
+static uint64_t composite_plural(const char *volume, uint32_t n, uint32_t pes, warp_alg alg,
+                                 int threshold, const lay_t *l)
+{
+    vol_t vol;
+    view_t vw;
+    cls_tf tf = cls_tf_default();
+    char prefix[400], path[420];
+    assert_int_equal(vol_load(volume, n, VOL_FIT_ASPECT, &vol), 0);
+    view_init(&vw, vol.n, 30, 20, 10);
+    snprintf(prefix, sizeof prefix, "%s/comp_%s_%u_%u_t%d", tmpdir, warp_alg_name(alg), n, pes,
+             threshold);
+    gen_opts o = {alg, threshold, 0, 0, 65536, 4};
+    assert_int_equal(gen_frame(&vol, &tf, &vw, l, &o, prefix, NULL), 0);
+    snprintf(path, sizeof path, "%s.trace", prefix);
+    mp2_program p;
+    mp2_pmem_image end;
+    uint64_t coll = 1;
+    uint8_t *frame = simulate(path, pes, &p, &end, &coll);
+    assert_non_null(frame);
+    /* the X-net moves of the region, in program order */
+    uint32_t lzx = 0, lzy = 0;
+    while ((1u << lzx) < l->zx) lzx++;
+    while ((1u << lzy) < l->zy) lzy++;
+    uint32_t L = lzx + lzy, nx = 0;
+    int in = 0;
+    size_t reg = p.nnames;
+    for (size_t pc = 0; pc < p.n; pc++) {
+        const mp2_insn *ins = &p.code[pc];
+        if (ins->op == OP_region && strcmp(p.names[ins->imm], "composite") == 0) {
+            in = 1;
+            reg = ins->imm;
+        }
+        if (ins->op == OP_endregion && in)
+            in = 0;
+        if (!in || ins->op != OP_xget)
+            continue;
+        uint32_t k = nx++ / 2;
+        assert_true(k < L);
+        assert_int_equal(ins->a[2], k < lzx ? DIR_E : DIR_S);
+        assert_int_equal(ins->imm, 1u << (k < lzx ? k : k - lzx));
+    }
+    assert_int_equal(nx, 2 * L);
+    assert_true(reg < p.nnames);
+    /* the executed plural instructions of the region, from a second run for its stats */
+    mp2_machine m;
+    mp2_pmem_image img;
+    mp2_sim sm;
+    assert_int_equal(trace_load_pmem(&p, &img), 0);
+    assert_int_equal(machine_spec(&m, pes), 0);
+    assert_int_equal(sim_init(&sm, &m, &p, &img, 0), 0);
+    assert_int_equal(sim_run(&sm), 0);
+    uint64_t got = sm.st.region[reg].excl_plural;
+    uint64_t F = (uint64_t)l->bs[0] * l->bs[1];
+    assert_int_equal(got, 2 + 2 * L + F * (4 + 6 * (l->bs[2] - 1) + 7 * L + 5));
+    sim_free(&sm);
+    pmem_free(&img);
+    free(frame);
+    pmem_free(&end);
+    trace_free(&p);
+    view_free(&vw);
+    vol_free(&vol);
+    return got;
+}
+
+static void test_composite(void **state)
+{
+    (void)state;
+    lay_t l;
+    assert_int_equal(lay_init(&l, 32, 1024), 0); /* tile 4 x 2: 2 + 1 levels */
+    assert_int_equal(l.zx * l.zy, l.bn[2]);
+    uint64_t wz = composite_plural("phantom:head", 32, 1024, WARP_WZ, 0, &l);
+    assert_int_equal(composite_plural("phantom:head", 32, 1024, WARP_WTO, 0, &l), wz);
+    assert_int_equal(composite_plural("phantom:head", 32, 1024, WARP_WTO, 50, &l), wz);
+    assert_int_equal(lay_init(&l, 64, 16384), 0); /* tile 4 x 4: 2 + 2 levels */
+    assert_int_equal(l.zx, 4);
+    assert_int_equal(l.zy, 4);
+    assert_int_equal(composite_plural("phantom:head", 64, 16384, WARP_WZ, 0, &l),
+                     2 + 2 * 4 + 4 * (4 + 6 * 3 + 7 * 4 + 5));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_small),
         cmocka_unit_test(test_medium),
         cmocka_unit_test(test_memory),
+        cmocka_unit_test(test_composite),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -18,8 +18,9 @@
  *   2.3 resample   trilinear from the PE's stored block (block + ghost layer); Wz through
  *                  the router from the voxel's owner; octree zero-order from the stored block
  *   2.4 send       opacity and intensity to the screen PE's block through the router
- *   3.0 composite  each PE composites its screen block's ray segments front to back, then the
- *                  z-blocks of a ray combine by a binary tree of `over` over the X-net
+ *   3.0 composite  each PE composites each of its screen block's ray segments front to back,
+ *                  then the z-blocks of the ray combine by a segmented scan of `over` over the
+ *                  X-net (rows, then columns), and its front PE writes the pixel
  *
  * Which sentence of the paper each structural choice follows (Wittenbrink & Kim, SPIE 1998;
  * where the paper is silent, what an MPL programmer on the MP-2 would have written):
@@ -87,13 +88,37 @@
  *              "Load balancing is performed by exchanging nodes and volume data among
  *              neighbors" (Sect. 3): a statically balanced node carries a brick of its voxels
  *              (gen_octree.c), so a frame never reads a moved node's voxels remotely.
- *   composite  "In Step 3, a parallel binary tree combining computes ray compositing" (Sect. 2),
- *              "alpha compositing is efficiently computed by scan operators" (Sect. 3): each
- *              PE composites its screen block's ray segments, then log2(z-blocks) levels of
- *              `over` across the X-net: the up-sweep of a scan (front-to-back compositing
- *              needs only the ray's total, so no down-sweep).  Its fixed part is the tree:
- *              levels x ray segments per block, "not dependent on threshold, only volume size"
- *              (Sect. 5).
+ *   composite  "3.0) CS, compositing stage, combine ray intensities and opacities with
+ *              parallel product" (Fig. 4), "In Step 3, a parallel binary tree combining
+ *              computes ray compositing" (Sect. 2), "Following this resampling, the data are
+ *              aligned along view rays, and alpha compositing is efficiently computed by scan
+ *              operators" (Sect. 3).  The screen block's samples lie along its rays (z), so
+ *              each PE first composites each ray segment front to back in registers, as an
+ *              MPL loop over its plural screen array: C += (T a) c, T -= T a with the
+ *              transmittance T = 1 - A (6 plural instructions a sample, 4 for the first, which
+ *              sets C = a c, T = 1 - a; the contract's C += (1 - A) a c, A += (1 - A) a with
+ *              1 - A kept instead of A: f32 rounding differs, within the one grey level).
+ *              The segments of a ray then combine by a scan whose operator is `over`,
+ *              (C, T) over (C', T') = (C + T C', T T') (associative), segmented by a flag:
+ *              the reverse (suffix) form, in which every PE at distance d takes the (C, T) of
+ *              the PE d further back and, where that PE is in its segment, combines front
+ *              over back, log2 steps per axis over the X-net, the rows (east) first, then the
+ *              columns (south), the ray's total ending on its front PE (bz = 0), which writes
+ *              the pixel.  The flags depend only on the PE's z-block, so they are computed
+ *              once, one register per level, and each level costs 2 X-net moves and 3 flops
+ *              under the flag per ray segment.  The scan runs over the z-blocks' tile, log2(zx)
+ *              + log2(zy) = log2(z-blocks) levels (4 at 4K and 16K), the "binary tree" of
+ *              Sect. 2, not over the whole PE array: the paper does not say how many levels
+ *              its scan took; MPL's library scan takes log2(nproc) over the whole array for
+ *              one plural value, and with one call per ray segment (bs[0] bs[1] per PE) that
+ *              would be 14 levels per segment on 16K, about 24 ms at 128³ against the 13.3
+ *              ms Table 7 and Table 3 give the whole compositing stage (the tile's 4 levels:
+ *              about 13 ms), so the programmer's scan here is the one along the ray's
+ *              PEs.  No down-sweep: front-to-back compositing needs only the ray's total.
+ *              The stage's cost is the screen samples (bs[0] bs[1] bs[2] per PE), the ray
+ *              segments times the levels and a few flags, "not dependent on threshold, only
+ *              volume size" (Sect. 5); the paper is silent on a further fixed part (Table 7's
+ *              64³ row implies about 3 ms of one), and none is added.
  *
  * PE memory layout (same addresses on every PE; "per-PE" items differ by PE):
  *   CONST   origin of the block (x, y, z), origin − G, margin count, z-block index   per-PE
@@ -103,7 +128,6 @@
  *   VOX     the block's voxels with G more on every side (zeros outside the cube)      per-PE
  *   MARGIN  the PE's margin processors of the margin loop (x, y, z)                    per-PE
  *   SCREEN  the PE's screen block: opacities then intensities (f32), filled by the router
- *   COL     per ray segment of the block: composited intensity and opacity
  *   FB      the frame buffer: one byte per pixel of the block's face (PEs with bz = 0)
  * and for the octree variants (gen_octree.c):
  *   OCON    the PE's node count, where its node loop starts (its margin records)   per-PE
@@ -388,8 +412,6 @@ static int layout_pmem(gen_ctx *g, emit_t *e)
     ALLOC(a_margin, "margin processors", g->mmax * 12);
     ALLOC(a_scra, "screen block opacities", B * 4);
     ALLOC(a_scrc, "screen block intensities", B * 4);
-    ALLOC(a_colc, "ray segment intensities", F * 4);
-    ALLOC(a_cola, "ray segment opacities", F * 4);
     ALLOC(a_fb, "frame buffer", F);
 #undef ALLOC
     return 0;

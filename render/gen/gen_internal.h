@@ -65,7 +65,7 @@ struct gen_ctx {
     uint32_t E[3];          /* stored block edges: bs + 2G */
     /* PMEM addresses */
     uint32_t a_const, a_luta, a_lutc, a_shear[VIEW_MAX_OPS], a_vox, a_margin, a_scra, a_scrc,
-        a_colc, a_cola, a_fb;
+        a_fb;
     /* octree variants (render/gen_octree.c) */
     int oct;                /* 1 for wzo / wto */
     oct_set os;             /* the per-PE octrees */
@@ -197,6 +197,8 @@ void gen_put_record(uint8_t *at, const oct_node *nd);
 void gen_pps(gen_ctx *g, emit_t *e);
 void gen_warp(gen_ctx *g, emit_t *e);
 void gen_composite(gen_ctx *g, emit_t *e);
+/* Levels of the compositing scan along the PE rows (lv[0]) and columns (lv[1]). */
+void gen_scan_levels(const lay_t *l, uint32_t lv[2]);
 
 /* Octree variants (gen_octree.c). */
 void gen_oct_plan(gen_ctx *g);

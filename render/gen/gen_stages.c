@@ -86,87 +86,109 @@ void gen_warp(gen_ctx *g, emit_t *e)
     emit_sfree(e, zero);
 }
 
-/* 3.0: composite the screen block's ray segments, then the binary tree across z-blocks. */
+/* 3.0 CS, ray by ray: for each of the F = bs[0]·bs[1] ray segments of the screen block,
+ *   (1) front to back over its bs[2] samples, in registers, as transmittance T = 1 − A:
+ *       C += (T·α)·c, T −= T·α: 6 plural instructions a sample (the first one sets C = α·c,
+ *       T = 1 − α: 4), with precompositing's premultiplied pieces C += T·C_p, T −= T·A_p;
+ *   (2) the z-blocks' segments of the ray combined by the segmented scan of `over`,
+ *       (C, T) over (C_b, T_b) = (C + T·C_b, T·T_b), as the reverse (suffix) scan: at the
+ *       level of distance d every PE takes the (C, T) of the PE d further back along the ray
+ *       over the X-net and, where that PE lies in its segment (the level's flag, the same for
+ *       all of the PE's rays: computed once before the loop), combines front over back; the
+ *       rows first (east, the z-blocks bz mod zx of a tile row), then the columns (south, the
+ *       tile rows' totals), so the ray's total ends on its front PE (bz = 0);
+ *   (3) pixel = round(255 C) into the frame buffer.
+ * gen_scan_levels gives the levels of (2) along each axis. */
+void gen_scan_levels(const lay_t *l, uint32_t lv[2])
+{
+    lv[0] = gen_ilog2(l->zx);
+    lv[1] = gen_ilog2(l->zy);
+}
+
 void gen_composite(gen_ctx *g, emit_t *e)
 {
     const lay_t *l = g->l;
-    uint32_t F = l->bs[0] * l->bs[1];
-    emit_stage(e, "3.0 CS: composite the block's ray segments front to back");
+    uint32_t F = l->bs[0] * l->bs[1], lv[2];
+    gen_scan_levels(l, lv);
+    uint32_t nlev = lv[0] + lv[1];
     emit_n(e, OP_region, "composite");
-    int C = emit_reg(e), A = emit_reg(e), a = emit_reg(e), c = emit_reg(e), t = emit_reg(e),
-        one = emit_reg(e), sa = emit_sreg(e), sz = emit_sreg(e);
+    emit_stage(e, "3.0 CS: the scan's segment flags, one per level (the z-block's place in its tile)");
+    int one = emit_reg(e), bz = emit_reg(e), t = emit_reg(e), zero = emit_sreg(e);
+    int m[2 * 16];
+    MP2_ASSERT(nlev <= 2 * 16);
     emit_rf(e, OP_lif, one, 1.0f);
-    gen_loop lc;
-    gen_loop_begin(e, &lc, "seg", (int32_t)F);
-    emit_rf(e, OP_lif, C, 0.0f);
-    emit_rf(e, OP_lif, A, 0.0f);
-    emit_ssi(e, OP_sshli, sa, lc.s, 2);
-    for (uint32_t z = 0; z < l->bs[2]; z++) {
-        /* C += (1 − A)·α·c, A += (1 − A)·α */
-        emit_ssi(e, OP_saddi, sz, sa, (int32_t)(z * F * 4));
-        emit_rsi(e, OP_ld32, a, sz, (int32_t)g->a_scra);
-        emit_rsi(e, OP_ld32, c, sz, (int32_t)g->a_scrc);
-        emit_rrr(e, OP_fsub, t, one, A);
-        if (g->o->precomposite) {
-            /* premultiplied pieces (gen_precomp.c): C += (1 − A)·C_p, A += (1 − A)·A_p */
-            emit_rrr(e, OP_fmul, a, t, a);
-            emit_rrr(e, OP_fadd, A, A, a);
-            emit_rrr(e, OP_fmul, c, t, c);
-            emit_rrr(e, OP_fadd, C, C, c);
-            continue;
-        }
-        emit_rrr(e, OP_fmul, t, t, a);
-        emit_rrr(e, OP_fadd, A, A, t);
-        emit_rrr(e, OP_fmul, t, t, c);
-        emit_rrr(e, OP_fadd, C, C, t);
-    }
-    emit_rsi(e, OP_st32, C, sa, (int32_t)g->a_colc);
-    emit_rsi(e, OP_st32, A, sa, (int32_t)g->a_cola);
-    gen_loop_end(e, &lc);
-
-    /* The tree: at level k the PE with bz ≡ 0 (mod 2^(k+1)) takes its partner bz + 2^k
-     * (further back along the ray) over the X-net and computes front over back. */
-    emit_stage(e, "3.0 CS: binary tree of over across the z-blocks of a ray (X-net)");
-    int bz = emit_reg(e), m = emit_reg(e), Cb = emit_reg(e), Ab = emit_reg(e), zero = emit_sreg(e);
     emit_si(e, OP_sli, zero, 0);
     emit_rsi(e, OP_ld32, bz, zero, (int32_t)g->a_const + C_BZ);
-    for (uint32_t k = 0; k < l->tree_levels; k++) {
-        uint32_t step = 1u << k;
-        mp2_dir dir = step < l->zx ? DIR_E : DIR_S;
-        uint32_t dist = step < l->zx ? step : step / l->zx;
-        emit_rri(e, OP_andi, m, bz, (int32_t)(2 * step - 1));
-        emit_rri(e, OP_eqi, m, m, 0);
-        gen_loop lt;
-        gen_loop_begin(e, &lt, "tree", (int32_t)F);
-        emit_ssi(e, OP_sshli, sa, lt.s, 2);
-        emit_rsi(e, OP_ld32, C, sa, (int32_t)g->a_colc);
-        emit_rsi(e, OP_ld32, A, sa, (int32_t)g->a_cola);
-        emit_rrdi(e, OP_xget, Cb, C, dir, dist);
-        emit_rrdi(e, OP_xget, Ab, A, dir, dist);
-        emit_r(e, OP_if, m);
-        emit_rrr(e, OP_fsub, t, one, A);
-        emit_rrr(e, OP_fmul, Cb, t, Cb);
+    for (uint32_t k = 0; k < nlev; k++) {
+        /* along the row: the PE's place r = bz mod zx, partner r + d inside the tile row;
+         * along the column: the tile row j = bz div zx, partner j + d inside the tile */
+        int row = k < lv[0];
+        uint32_t d = 1u << (row ? k : k - lv[0]), span = row ? l->zx : l->zy;
+        m[k] = emit_reg(e);
+        if (row)
+            emit_rri(e, OP_andi, t, bz, (int32_t)l->zx - 1);
+        else
+            emit_rri(e, OP_shri, t, bz, (int32_t)gen_ilog2(l->zx));
+        emit_rri(e, OP_lti, m[k], t, (int32_t)span - (int32_t)d);
+    }
+    int C = emit_reg(e), T = emit_reg(e), a = emit_reg(e), c = emit_reg(e), Cb = emit_reg(e),
+        Tb = emit_reg(e), sa = emit_sreg(e);
+    gen_loop lc;
+    gen_loop_begin(e, &lc, "ray", (int32_t)F);
+    emit_stage(e, "3.0 CS: the ray segment front to back (C += T a c, T -= T a)");
+    emit_ssi(e, OP_sshli, sa, lc.s, 2);
+    for (uint32_t z = 0; z < l->bs[2]; z++) {
+        int32_t off = (int32_t)(z * F * 4);
+        int pre = g->o->precomposite;
+        emit_rsi(e, OP_ld32, a, sa, (int32_t)g->a_scra + off);
+        emit_rsi(e, OP_ld32, pre && z == 0 ? C : c, sa, (int32_t)g->a_scrc + off);
+        if (pre) {
+            /* premultiplied pieces (gen_precomp.c): C = C_p, T = 1 − A_p for the first,
+             * then C += T·C_p, T −= T·A_p */
+            if (z == 0) {
+                emit_rrr(e, OP_fsub, T, one, a);
+                continue;
+            }
+            emit_rrr(e, OP_fmul, c, T, c);
+            emit_rrr(e, OP_fadd, C, C, c);
+            emit_rrr(e, OP_fmul, a, T, a);
+            emit_rrr(e, OP_fsub, T, T, a);
+            continue;
+        }
+        if (z == 0) {
+            emit_rrr(e, OP_fmul, C, a, c);
+            emit_rrr(e, OP_fsub, T, one, a);
+            continue;
+        }
+        emit_rrr(e, OP_fmul, a, T, a);
+        emit_rrr(e, OP_fmul, c, a, c);
+        emit_rrr(e, OP_fadd, C, C, c);
+        emit_rrr(e, OP_fsub, T, T, a);
+    }
+    emit_stage(e, "3.0 CS: segmented scan of over along the ray, rows then columns (X-net)");
+    for (uint32_t k = 0; k < nlev; k++) {
+        int row = k < lv[0];
+        uint32_t d = 1u << (row ? k : k - lv[0]);
+        mp2_dir dir = row ? DIR_E : DIR_S;
+        emit_rrdi(e, OP_xget, Cb, C, dir, d);
+        emit_rrdi(e, OP_xget, Tb, T, dir, d);
+        emit_r(e, OP_if, m[k]);
+        emit_rrr(e, OP_fmul, Cb, T, Cb);
         emit_rrr(e, OP_fadd, C, C, Cb);
-        emit_rrr(e, OP_fmul, Ab, t, Ab);
-        emit_rrr(e, OP_fadd, A, A, Ab);
-        emit_rsi(e, OP_st32, C, sa, (int32_t)g->a_colc);
-        emit_rsi(e, OP_st32, A, sa, (int32_t)g->a_cola);
+        emit_rrr(e, OP_fmul, T, T, Tb);
         emit_none(e, OP_endif);
-        gen_loop_end(e, &lt);
     }
     emit_stage(e, "3.0 CS: pixel = round(255 C) into the frame buffer");
-    gen_loop lp;
-    gen_loop_begin(e, &lp, "pixel", (int32_t)F);
-    emit_ssi(e, OP_sshli, sa, lp.s, 2);
-    emit_rsi(e, OP_ld32, C, sa, (int32_t)g->a_colc);
     emit_rrf(e, OP_fmuli, C, C, 255.0f);
     emit_rrm(e, OP_ftoi, C, C, RND_NEAREST);
     emit_rri(e, OP_maxi, C, C, 0);
     emit_rri(e, OP_mini, C, C, 255);
-    emit_rsi(e, OP_st8, C, lp.s, (int32_t)g->a_fb);
-    gen_loop_end(e, &lp);
+    emit_rsi(e, OP_st8, C, lc.s, (int32_t)g->a_fb);
+    gen_loop_end(e, &lc);
     emit_n(e, OP_endregion, "composite");
-    emit_free(e, C), emit_free(e, A), emit_free(e, a), emit_free(e, c), emit_free(e, t);
-    emit_free(e, one), emit_free(e, bz), emit_free(e, m), emit_free(e, Cb), emit_free(e, Ab);
-    emit_sfree(e, sa), emit_sfree(e, sz), emit_sfree(e, zero);
+    for (uint32_t k = 0; k < nlev; k++)
+        emit_free(e, m[k]);
+    emit_free(e, C), emit_free(e, T), emit_free(e, a), emit_free(e, c), emit_free(e, Cb);
+    emit_free(e, Tb), emit_free(e, one), emit_free(e, bz), emit_free(e, t);
+    emit_sfree(e, sa), emit_sfree(e, zero);
 }
