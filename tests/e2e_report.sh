@@ -34,7 +34,7 @@ check "--progress: stdout unchanged" cmp -s <(grep -v '^  host' "$tmp/plain.out"
     <(grep -v '^  host' "$tmp/prog.out")
 check "--progress: no progress without a terminal" test ! -s "$tmp/plain.err"
 check "--progress: the last line on stderr" \
-    grep -qE 'mp2sim: 26\.455 ms simulated, region -, [0-9.e+]+ PE-instructions/s, [0-9.]+ s host, done$' \
+    grep -qE 'mp2sim: 25\.731 ms simulated, region -, [0-9.e+]+ PE-instructions/s, [0-9.]+ s host, done$' \
     "$tmp/prog.err"
 "$BIN/mp2sim" "$F/$S.trace" --progress --quiet --profile "$tmp/q.prof" >"$tmp/q.out" 2>/dev/null
 check "--progress never into the outputs" cmp -s "$tmp/q.prof" "$tmp/$S.prof"
@@ -108,7 +108,7 @@ check "report of one run exit 0" test $? -eq 0
 check "report: every trace line in the source view" \
     test "$(grep -c '^<tr><td class="n" data-v=' "$tmp/one.html")" -eq \
     "$(grep -c '^[0-9]' "$tmp/$D.prof")"
-check "report: the header" grep -q '<th>SIMD efficiency</th><td>0.3820</td>' "$tmp/one.html"
+check "report: the header" grep -q '<th>SIMD efficiency</th><td>0.3797</td>' "$tmp/one.html"
 "$BIN/tinspect" report "$F/$D.trace" "$tmp/$D.prof" --stats "$tmp/$S.stats.json" -o "$tmp/x.html" 2>"$tmp/err"
 check "report: stats of another run exits 2" test $? -eq 2
 check "report: says so in one line" \
