@@ -3,8 +3,8 @@
  * run to render one frame with permutation warping (the paper's Fig. 4), in any variant.
  * The program's stages are marked with regions: pps (the classification tables), warp
  * (processor assignment, reconstruction point, resampling, router send), composite (per-PE
- * ray segments, then the binary tree over the X-net) and, for the octree variants with
- * balancing, balance. */
+ * ray segments, then a segmented scan of `over` along each ray over the X-net) and, for the
+ * octree variants with balancing, balance. */
 #ifndef MP2_GEN_H
 #define MP2_GEN_H
 
