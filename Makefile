@@ -46,7 +46,7 @@ MPI_PROG := $(if $(shell command -v $(MPICC) 2>/dev/null),$(BIN)/mp2sim-mpi)
 MPI_SRC  := sim/mpi_main.c sim/mpi_net.c
 MPI_OBJ  := $(MPI_SRC:%.c=$(BUILD)/mpi/%.o)
 
-.PHONY: all test asan clean run traces bench whatif paper data fuzz fuzz-build isadoc mpi
+.PHONY: all test asan clean run traces bench whatif paper data fuzz fuzz-build isadoc mpi explain
 all: $(PROGS) $(MPI_PROG)
 mpi: $(BIN)/mp2sim-mpi
 
@@ -143,6 +143,12 @@ whatif: all
 paper: all
 	@[ -f data/brain.256x256x109 ] || { echo "make paper needs the MR brain: run make data"; exit 2; }
 	@BIN=$(BIN) bash tools/paper.sh
+
+# Where the cycles of the balancing and precompositing variants go: WtO T=10 at 128³ and
+# 256³ on 16K, four frames each, with `tinspect diff` between them (needs `make data`).
+explain: all
+	@[ -f data/brain.256x256x109 ] || { echo "make explain needs the MR brain: run make data"; exit 2; }
+	@BIN=$(BIN) bash tools/explain.sh
 
 # Real volumes from Debian packages, into data/ (nothing is installed system-wide).
 data:
