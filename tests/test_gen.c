@@ -110,6 +110,27 @@ static uint32_t rd32(const uint8_t *m)
     return (uint32_t)m[0] | (uint32_t)m[1] << 8 | (uint32_t)m[2] << 16 | (uint32_t)m[3] << 24;
 }
 
+/* How the program reads its voxels (gen_blocks.c, gen_frame.c): the baseline through the
+ * router from the owner PEs, with no ghost layer stored (wz one router load per virtual
+ * processor, wt its 8 corners), in the body and in the margin loop if there is one; the
+ * octree variants from the stored copy with its ghost layer, so without balancing no
+ * router load at all. */
+static void check_structure(const gcase *c, const mp2_program *p, const gen_report *rep)
+{
+    uint32_t loads = 0;
+    for (size_t i = 0; i < p->n; i++)
+        loads += p->code[i].op == OP_rldx8 || p->code[i].op == OP_rldx32;
+    uint32_t copies = 1 + (rep->margin_max > 0);
+    if (c->alg == WARP_WZ || c->alg == WARP_WT) {
+        assert_int_equal(rep->ghost, 0);
+        assert_int_equal(loads, (c->alg == WARP_WT ? 8 : 1) * copies);
+    } else {
+        assert_true(rep->ghost > 0);
+        if (c->lb == 0)
+            assert_int_equal(loads, 0);
+    }
+}
+
 static void run_case(const gcase *c)
 {
     vol_t vol;
@@ -137,6 +158,7 @@ static void run_case(const gcase *c)
     uint64_t coll = 1;
     uint8_t *got = simulate(path, c->pes, &p, &end, &coll);
     assert_non_null(got);
+    check_structure(c, &p, &rep);
     int worst = 0;
     for (size_t i = 0; i < (size_t)n * n; i++) {
         int d = abs((int)got[i] - (int)want[i]);

@@ -180,6 +180,92 @@ void gen_lerp(emit_t *e, int d, int a, int b, int t, int tmp)
     emit_rrr(e, OP_fadd, d, a, tmp);
 }
 
+/* 2.3, baseline trilinear: the 8 corners c0 + (dx, dy, dz) of the cell at idx[3] (c0 =
+ * floor(p)) read through the router from the PEs that own them, raw voxel values into v[8]
+ * (0 for a corner outside the cube, as the native sample).  Sect. 2: "Performing resampling
+ * and reading the values of its neighboring processors"; Sect. 5: overlapped storage "can
+ * be replaced with additional communication", which the baseline does: its blocks keep no
+ * ghost layer.  The owner PE and the byte in its block are sums of one term per axis (the
+ * block layout is separable: gen_screen_dest), so each axis computes its two terms for c
+ * and c + 1 once and a corner costs three adds; an MPL programmer writes router[pe].vox[a]
+ * for each corner, the compiler issuing one router load per corner. */
+static void tri_corners_router(gen_ctx *g, emit_t *e, const int idx[3], int v[8])
+{
+    const lay_t *l = g->l;
+    emit_stage(e, "2.3 resample: trilinear, the 8 corners from their owner PEs (router)");
+    const uint32_t lzx = gen_ilog2(l->zx), lgx = gen_ilog2(l->gx), ln = gen_ilog2(l->n);
+    const uint32_t lb0 = gen_ilog2(l->bs[0]), lb1 = gen_ilog2(l->bs[1]);
+    int D[3][2], A[3][2], I[3][2];
+    int t = emit_reg(e);
+    for (int a = 2; a >= 0; a--) {
+        for (int j = 0; j < 2; j++) {
+            int c = idx[a];
+            D[a][j] = emit_reg(e), A[a][j] = emit_reg(e), I[a][j] = emit_reg(e);
+            if (j == 1) {
+                c = A[a][1];
+                emit_rri(e, OP_addi, c, idx[a], 1);
+            }
+            /* in the cube: 0 <= c < n (unsigned) */
+            emit_rri(e, OP_shri, I[a][j], c, (int32_t)ln);
+            emit_rri(e, OP_eqi, I[a][j], I[a][j], 0);
+            /* block index and offset in the block along the axis */
+            emit_rri(e, OP_shri, D[a][j], c, (int32_t)gen_ilog2(l->bs[a]));
+            emit_rri(e, OP_andi, A[a][j], c, (int32_t)l->bs[a] - 1);
+            if (a == 0) {
+                emit_rri(e, OP_shli, D[a][j], D[a][j], (int32_t)lzx);
+            } else if (a == 1) {
+                emit_rri(e, OP_shli, D[a][j], D[a][j], (int32_t)(gen_ilog2(l->zy) + lgx));
+                emit_rri(e, OP_shli, A[a][j], A[a][j], (int32_t)lb0);
+            } else {
+                /* pe_x gets bz mod zx, pe_y gets bz div zx */
+                emit_rri(e, OP_andi, t, D[a][j], (int32_t)l->zx - 1);
+                emit_rri(e, OP_shri, D[a][j], D[a][j], (int32_t)lzx);
+                emit_rri(e, OP_shli, D[a][j], D[a][j], (int32_t)lgx);
+                emit_rrr(e, OP_add, D[a][j], D[a][j], t);
+                emit_rri(e, OP_shli, A[a][j], A[a][j], (int32_t)(lb0 + lb1));
+            }
+        }
+        if (a == 1) {
+            /* fold y into z: the four (dy, dz) terms */
+            int Dz[2] = {D[2][0], D[2][1]}, Az[2] = {A[2][0], A[2][1]}, Iz[2] = {I[2][0], I[2][1]};
+            int Dyz[4], Ayz[4], Iyz[4];
+            for (int k = 0; k < 4; k++) {
+                int jy = k & 1, jz = k >> 1;
+                Dyz[k] = emit_reg(e), Ayz[k] = emit_reg(e), Iyz[k] = emit_reg(e);
+                emit_rrr(e, OP_add, Dyz[k], D[1][jy], Dz[jz]);
+                emit_rrr(e, OP_add, Ayz[k], A[1][jy], Az[jz]);
+                emit_rrr(e, OP_and, Iyz[k], I[1][jy], Iz[jz]);
+            }
+            for (int j = 0; j < 2; j++) {
+                emit_free(e, D[1][j]), emit_free(e, A[1][j]), emit_free(e, I[1][j]);
+                emit_free(e, D[2][j]), emit_free(e, A[2][j]), emit_free(e, I[2][j]);
+            }
+            /* keep the four folded terms where x's loop below finds them */
+            for (int k = 0; k < 4; k++) {
+                D[1 + (k >> 1)][k & 1] = Dyz[k];
+                A[1 + (k >> 1)][k & 1] = Ayz[k];
+                I[1 + (k >> 1)][k & 1] = Iyz[k];
+            }
+        }
+    }
+    int dest = emit_reg(e), addr = emit_reg(e), in = emit_reg(e);
+    for (int k = 0; k < 8; k++) {
+        int jx = k & 1, yz = k >> 1, r = 1 + (yz >> 1), c = yz & 1;
+        emit_rrr(e, OP_add, dest, D[0][jx], D[r][c]);
+        emit_rrr(e, OP_add, addr, A[0][jx], A[r][c]);
+        emit_rrr(e, OP_and, in, I[0][jx], I[r][c]);
+        emit_ri(e, OP_li, v[k], 0);
+        emit_r(e, OP_if, in);
+        emit_rrri(e, OP_rldx8, v[k], dest, addr, (int32_t)g->a_vox);
+        emit_none(e, OP_endif);
+    }
+    for (int a = 0; a < 3; a++)
+        for (int j = 0; j < 2; j++)
+            emit_free(e, D[a][j]), emit_free(e, A[a][j]), emit_free(e, I[a][j]);
+    emit_free(e, dest), emit_free(e, addr), emit_free(e, in), emit_free(e, t);
+    emit_stage(e, "2.3 resample: classify the voxels through the tables");
+}
+
 /* 2.3: resample opacity and intensity at p (registers freed: p). */
 void gen_resample(gen_ctx *g, emit_t *e, const gen_regs *R, const int p[3], int alpha,
                           int color)
@@ -233,16 +319,25 @@ void gen_resample(gen_ctx *g, emit_t *e, const gen_regs *R, const int p[3], int 
             emit_rr(e, OP_itof, f[a], idx[a]);
             emit_rrr(e, OP_fsub, f[a], p[a], f[a]);
         }
-        gen_vox_addr(g, e, R, idx, addr);
         int va[8], vc[8];
         int32_t offs[8];
         for (int k = 0; k < 8; k++) {
             offs[k] = (k & 1) + ((k >> 1) & 1) * (int32_t)g->E[0] +
                       ((k >> 2) & 1) * (int32_t)(g->E[0] * g->E[1]);
             va[k] = emit_reg(e);
-            vc[k] = emit_reg(e);
+            vc[k] = g->o->alg == WARP_WT ? -1 : emit_reg(e);
         }
-        if (g->vs0 >= 0) {
+        if (g->o->alg == WARP_WT) {
+            /* the baseline: corners through the router, no stored copy (tri_corners_router);
+             * the intensity registers only once the corners are in */
+            tri_corners_router(g, e, idx, va);
+            for (int k = 0; k < 8; k++) {
+                vc[k] = emit_reg(e);
+                lookup_loaded(g, e, va[k], vc[k]);
+            }
+            emit_stage(e, "2.3 resample: trilinear, opacity and intensity separately");
+        } else if (g->vs0 >= 0) {
+            gen_vox_addr(g, e, R, idx, addr);
             /* register strides: the corner rows at addr, + S0, + S01, + S0 + S01 */
             int row = idx[0];
             for (int k = 0; k < 8; k += 2) {
@@ -257,10 +352,11 @@ void gen_resample(gen_ctx *g, emit_t *e, const gen_regs *R, const int p[3], int 
             for (int k = 0; k < 8; k++)
                 lookup_loaded(g, e, va[k], vc[k]);
         } else if (g->rflag < 0) {
+            gen_vox_addr(g, e, R, idx, addr);
             for (int k = 0; k < 8; k++)
                 gen_lookup(g, e, addr, offs[k], va[k], vc[k]);
-        }
-        if (g->rflag >= 0) {
+        } else {
+            gen_vox_addr(g, e, R, idx, addr);
             fetch_voxels(g, e, addr, offs, 8, va);
             for (int k = 0; k < 8; k++)
                 lookup_loaded(g, e, va[k], vc[k]);

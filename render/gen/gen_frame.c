@@ -355,9 +355,10 @@ static void finish_margins(gen_ctx *g)
             track_m(g, zero, s);
         }
     }
-    /* The baseline zero-order hold reads its voxel through the router from the PE that owns
-     * it (gen_resample), so its blocks carry no ghost layer. */
-    if (g->o->alg == WARP_WZ)
+    /* The baseline reads its voxels through the router from the PEs that own them (the
+     * zero-order hold its voxel, trilinear its 8 corners: gen_resample), so its blocks carry
+     * no ghost layer. */
+    if (g->o->alg == WARP_WZ || g->o->alg == WARP_WT)
         g->G = 0;
     for (int a = 0; a < 3; a++)
         g->E[a] = l->bs[a] + 2 * (uint32_t)g->G;
