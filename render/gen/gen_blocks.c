@@ -1,7 +1,8 @@
 /* gen_blocks.c — the building blocks every stage of the SIMD program generator uses (the
  * steps of the paper's Fig. 4 that every variant performs, and the plumbing of a trace):
  * ACU loops, 2.1 processor assignment π′ = Mπ, 2.2 the reconstruction point, 2.3 zero-order
- * and trilinear resampling from the stored block, 2.4 the screen processor and the router
+ * and trilinear resampling (the baseline's voxels through the router from their owner PEs,
+ * the octree's from the stored copy), 2.4 the screen processor and the router
  * send, the virtual-processor step 2.1-2.4 and the margin processors, the sample stream
  * (gen_out: through the sink the frame driver chose, gen_send or precompositing), octree
  * node records, .meta keys and saving a trace with its PE memory image.

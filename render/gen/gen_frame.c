@@ -15,8 +15,9 @@
  *                  non-empty one); every other screen voxel's sample is exactly 0 in opacity,
  *                  the value the screen block starts with.
  *   2.2 recon      p = T⁻¹π′ in f32 (include/mp2/sample.h)
- *   2.3 resample   trilinear from the PE's stored block (block + ghost layer); Wz through
- *                  the router from the voxel's owner; octree zero-order from the stored block
+ *   2.3 resample   baseline: Wz its voxel, Wt its 8 corners through the router from the PEs
+ *                  that own them; octree: zero-order and trilinear from the PE's stored copy
+ *                  (block + ghost layer, or a moved node's brick)
  *   2.4 send       opacity and intensity to the screen PE's block through the router
  *   3.0 composite  each PE composites its screen block's ray segments front to back, then the
  *                  z-blocks of a ray combine by a binary tree of `over` over the X-net
@@ -60,12 +61,23 @@
  *              around the cube, x' = x + round(a y) mod N, so that it had no margin step; with
  *              the margins left out where they add nothing a wrap saves Wz at most 1-2 margin
  *              steps per PE and costs an `andi` on every shear step of every voxel.)
- *   Wt         "Performing resampling and reading the values of its neighboring processors"
- *              (Sect. 2) and "For SIMD processing we have found it to be most efficient to
- *              keep a copy of the original voxels to simplify the interpolation" (Sect. 3):
- *              the 8 corners come from the PE's stored block with its ghost layer
- *              (overlapped storage: "expensive, but can be replaced with additional
- *              communication", Sect. 5; it fits the 64 KB at every size the paper ran).
+ *   Wt         "Performing resampling and reading the values of its neighboring processors;
+ *              (The number of neighbors used determines the filter order.)" (Sect. 2, step
+ *              2.3): the baseline reads the 8 corners of its cell from the (virtual)
+ *              processors that hold them, one router load each from the owner PE, as Wz reads
+ *              its one voxel; its blocks keep no ghost layer.  The copy of the original
+ *              voxels is the octree's ("For SIMD processing we have found it to be most
+ *              efficient to keep a copy of the original voxels to simplify the interpolation,
+ *              though with obvious memory overhead", said of the octree, Sect. 3; "Such
+ *              overlapped storage is expensive, but can be replaced with additional
+ *              communication", Sect. 5), and the baseline is the earlier program with its
+ *              "efficient memory implementation" (Sect. 1).  The paper's own numbers agree:
+ *              Table 5's Wt - Wz is 12,000-13,300 cycles per voxel at every size and PE count
+ *              (per voxel, not per block surface, so not a ghost exchange per frame), about 3x
+ *              the 4,000 cycles per kept voxel WtO - WzO costs (Table 3), where both read the
+ *              copy.  The paper does not say which network the neighbours come through:
+ *              the offset of the cell from the processor varies from processor to processor,
+ *              which the X-net (one shift for all) cannot serve, so the router.
  *   octree     Fig. 6: no margin processors in the paper's loop ("for all 3D voxels pi_i to be
  *              affected ... send(value, pi'_i)": only the voxels of the nodes send).  The
  *              contract still wants the uncovered screen voxels' samples, so the octree
@@ -100,7 +112,8 @@
  *   LUT     256 opacities, 256 intensities (f32), written by the PPS
  *   SHEAR   one table of shifts per shear step of M, for the coordinate range in use; the
  *           zero-angle table of the identity steps (axes at a multiple of 90°)
- *   VOX     the block's voxels with G more on every side (zeros outside the cube)      per-PE
+ *   VOX     the block's voxels with G more on every side (zeros outside the cube; the
+ *           baseline stores no ghost layer, G = 0: it reads other blocks by the router)  per-PE
  *   MARGIN  the PE's margin processors of the margin loop (x, y, z)                    per-PE
  *   SCREEN  the PE's screen block: opacities then intensities (f32), filled by the router
  *   COL     per ray segment of the block: composited intensity and opacity
