@@ -114,12 +114,21 @@ static uint32_t rd32(const uint8_t *m)
  * router from the owner PEs, with no ghost layer stored (wz one router load per virtual
  * processor, wt its 8 corners), in the body and in the margin loop if there is one; the
  * octree variants from the stored copy with its ghost layer, so without balancing no
- * router load at all. */
+ * router load at all.  The baseline without precompositing also runs on the MP-1
+ * (tools/paper.sh), whose PEs have 48 registers. */
 static void check_structure(const gcase *c, const mp2_program *p, const gen_report *rep)
 {
-    uint32_t loads = 0;
-    for (size_t i = 0; i < p->n; i++)
-        loads += p->code[i].op == OP_rldx8 || p->code[i].op == OP_rldx32;
+    uint32_t loads = 0, top = 0;
+    for (size_t i = 0; i < p->n; i++) {
+        const mp2_insn *in = &p->code[i];
+        loads += in->op == OP_rldx8 || in->op == OP_rldx32;
+        const char *f = mp2_ops[in->op].format;
+        for (size_t k = 0; f[k] && k < MP2_MAX_OPERANDS; k++)
+            if (f[k] == 'r' && in->a[k] >= top)
+                top = in->a[k] + 1u;
+    }
+    if ((c->alg == WARP_WZ || c->alg == WARP_WT) && !c->precomposite)
+        assert_true(top <= 48);
     uint32_t copies = 1 + (rep->margin_max > 0);
     if (c->alg == WARP_WZ || c->alg == WARP_WT) {
         assert_int_equal(rep->ghost, 0);

@@ -181,6 +181,42 @@ void gen_lerp(emit_t *e, int d, int a, int b, int t, int tmp)
     emit_rrr(e, OP_fadd, d, a, tmp);
 }
 
+/* The owner-PE term *D and the address term *A of coordinate idx[ax] + j along axis ax (new
+ * registers): the parts of gen_screen_dest's sums, pe = (by·zy + bz div zx)·gx + bx·zx +
+ * bz mod zx and byte (lz·bs1 + ly)·bs0 + lx, one axis at a time; *D = out (the register
+ * holding CORNER_OUT) where the coordinate lies outside the cube.  t: scratch. */
+static void corner_terms(gen_ctx *g, emit_t *e, int ax, int j, const int idx[3], int t, int out,
+                         int *D, int *A)
+{
+    const lay_t *l = g->l;
+    const uint32_t lzx = gen_ilog2(l->zx), lgx = gen_ilog2(l->gx);
+    int d = emit_reg(e), a = emit_reg(e), c = idx[ax];
+    if (j == 1) {
+        c = a;
+        emit_rri(e, OP_addi, c, idx[ax], 1);
+    }
+    emit_rri(e, OP_shri, t, c, (int32_t)gen_ilog2(l->n)); /* nonzero outside 0 <= c < n */
+    emit_rri(e, OP_shri, d, c, (int32_t)gen_ilog2(l->bs[ax]));
+    emit_rri(e, OP_andi, a, c, (int32_t)l->bs[ax] - 1);
+    if (ax == 0) {
+        emit_rri(e, OP_shli, d, d, (int32_t)lzx);
+    } else if (ax == 1) {
+        emit_rri(e, OP_shli, d, d, (int32_t)(gen_ilog2(l->zy) + lgx));
+        emit_rri(e, OP_shli, a, a, (int32_t)gen_ilog2(l->bs[0]));
+    } else {
+        int m = emit_reg(e);
+        emit_rri(e, OP_andi, m, d, (int32_t)l->zx - 1);
+        emit_rri(e, OP_shri, d, d, (int32_t)lzx);
+        emit_rri(e, OP_shli, d, d, (int32_t)lgx);
+        emit_rrr(e, OP_add, d, d, m);
+        emit_rri(e, OP_shli, a, a, (int32_t)(gen_ilog2(l->bs[0]) + gen_ilog2(l->bs[1])));
+        emit_free(e, m);
+    }
+    emit_rrrr(e, OP_sel, d, t, out, d);
+    *D = d;
+    *A = a;
+}
+
 /* 2.3, baseline trilinear: the 8 corners c0 + (dx, dy, dz) of the cell at idx[3] (c0 =
  * floor(p)) read through the router from the PEs that own them, raw voxel values into v[8]
  * (0 for a corner outside the cube, as the native sample).  Sect. 2: "Performing resampling
@@ -188,82 +224,53 @@ void gen_lerp(emit_t *e, int d, int a, int b, int t, int tmp)
  * be replaced with additional communication", which the baseline does: its blocks keep no
  * ghost layer.  The owner PE and the byte in its block are sums of one term per axis (the
  * block layout is separable: gen_screen_dest), so each axis computes its two terms for c
- * and c + 1 once and a corner costs three adds; an MPL programmer writes router[pe].vox[a]
- * for each corner, the compiler issuing one router load per corner. */
+ * and c + 1 once and a corner costs two adds, a compare and its masked load; an MPL
+ * programmer writes router[pe].vox[a] for each corner, one router load per corner.  A
+ * coordinate outside the cube gets the PE term OUT, so that a corner's PE sum is negative
+ * exactly when one of its coordinates is outside (OUT < 0 and 3 OUT + the largest PE sum
+ * does not wrap); such a corner is not loaded and reads 0.  The terms of y and z fold into
+ * four before x's are made, which keeps the stage within the MP-1's 48 registers. */
+#define CORNER_OUT ((int32_t)0xF0000000)
 static void tri_corners_router(gen_ctx *g, emit_t *e, const int idx[3], int v[8])
 {
     const lay_t *l = g->l;
+    MP2_ASSERT(l->pes < (1u << 27));
     emit_stage(e, "2.3 resample: trilinear, the 8 corners from their owner PEs (router)");
-    const uint32_t lzx = gen_ilog2(l->zx), lgx = gen_ilog2(l->gx), ln = gen_ilog2(l->n);
-    const uint32_t lb0 = gen_ilog2(l->bs[0]), lb1 = gen_ilog2(l->bs[1]);
-    int D[3][2], A[3][2], I[3][2];
-    int t = emit_reg(e);
-    for (int a = 2; a >= 0; a--) {
-        for (int j = 0; j < 2; j++) {
-            int c = idx[a];
-            D[a][j] = emit_reg(e), A[a][j] = emit_reg(e), I[a][j] = emit_reg(e);
-            if (j == 1) {
-                c = A[a][1];
-                emit_rri(e, OP_addi, c, idx[a], 1);
-            }
-            /* in the cube: 0 <= c < n (unsigned) */
-            emit_rri(e, OP_shri, I[a][j], c, (int32_t)ln);
-            emit_rri(e, OP_eqi, I[a][j], I[a][j], 0);
-            /* block index and offset in the block along the axis */
-            emit_rri(e, OP_shri, D[a][j], c, (int32_t)gen_ilog2(l->bs[a]));
-            emit_rri(e, OP_andi, A[a][j], c, (int32_t)l->bs[a] - 1);
-            if (a == 0) {
-                emit_rri(e, OP_shli, D[a][j], D[a][j], (int32_t)lzx);
-            } else if (a == 1) {
-                emit_rri(e, OP_shli, D[a][j], D[a][j], (int32_t)(gen_ilog2(l->zy) + lgx));
-                emit_rri(e, OP_shli, A[a][j], A[a][j], (int32_t)lb0);
-            } else {
-                /* pe_x gets bz mod zx, pe_y gets bz div zx */
-                emit_rri(e, OP_andi, t, D[a][j], (int32_t)l->zx - 1);
-                emit_rri(e, OP_shri, D[a][j], D[a][j], (int32_t)lzx);
-                emit_rri(e, OP_shli, D[a][j], D[a][j], (int32_t)lgx);
-                emit_rrr(e, OP_add, D[a][j], D[a][j], t);
-                emit_rri(e, OP_shli, A[a][j], A[a][j], (int32_t)(lb0 + lb1));
-            }
+    int t = emit_reg(e), out = emit_reg(e);
+    emit_ri(e, OP_li, out, CORNER_OUT);
+    int D[3][2], A[3][2], Dyz[4], Ayz[4];
+    corner_terms(g, e, 2, 0, idx, t, out, &D[2][0], &A[2][0]);
+    corner_terms(g, e, 2, 1, idx, t, out, &D[2][1], &A[2][1]);
+    for (int jy = 0; jy < 2; jy++) {
+        corner_terms(g, e, 1, jy, idx, t, out, &D[1][jy], &A[1][jy]);
+        for (int jz = 0; jz < 2; jz++) {
+            int k = jy + 2 * jz;
+            Dyz[k] = emit_reg(e), Ayz[k] = emit_reg(e);
+            emit_rrr(e, OP_add, Dyz[k], D[1][jy], D[2][jz]);
+            emit_rrr(e, OP_add, Ayz[k], A[1][jy], A[2][jz]);
         }
-        if (a == 1) {
-            /* fold y into z: the four (dy, dz) terms */
-            int Dz[2] = {D[2][0], D[2][1]}, Az[2] = {A[2][0], A[2][1]}, Iz[2] = {I[2][0], I[2][1]};
-            int Dyz[4], Ayz[4], Iyz[4];
-            for (int k = 0; k < 4; k++) {
-                int jy = k & 1, jz = k >> 1;
-                Dyz[k] = emit_reg(e), Ayz[k] = emit_reg(e), Iyz[k] = emit_reg(e);
-                emit_rrr(e, OP_add, Dyz[k], D[1][jy], Dz[jz]);
-                emit_rrr(e, OP_add, Ayz[k], A[1][jy], Az[jz]);
-                emit_rrr(e, OP_and, Iyz[k], I[1][jy], Iz[jz]);
-            }
-            for (int j = 0; j < 2; j++) {
-                emit_free(e, D[1][j]), emit_free(e, A[1][j]), emit_free(e, I[1][j]);
-                emit_free(e, D[2][j]), emit_free(e, A[2][j]), emit_free(e, I[2][j]);
-            }
-            /* keep the four folded terms where x's loop below finds them */
-            for (int k = 0; k < 4; k++) {
-                D[1 + (k >> 1)][k & 1] = Dyz[k];
-                A[1 + (k >> 1)][k & 1] = Ayz[k];
-                I[1 + (k >> 1)][k & 1] = Iyz[k];
-            }
-        }
+        emit_free(e, D[1][jy]), emit_free(e, A[1][jy]);
     }
-    int dest = emit_reg(e), addr = emit_reg(e), in = emit_reg(e);
+    for (int j = 0; j < 2; j++)
+        emit_free(e, D[2][j]), emit_free(e, A[2][j]);
+    corner_terms(g, e, 0, 0, idx, t, out, &D[0][0], &A[0][0]);
+    corner_terms(g, e, 0, 1, idx, t, out, &D[0][1], &A[0][1]);
+    int dest = emit_reg(e), addr = emit_reg(e);
     for (int k = 0; k < 8; k++) {
-        int jx = k & 1, yz = k >> 1, r = 1 + (yz >> 1), c = yz & 1;
-        emit_rrr(e, OP_add, dest, D[0][jx], D[r][c]);
-        emit_rrr(e, OP_add, addr, A[0][jx], A[r][c]);
-        emit_rrr(e, OP_and, in, I[0][jx], I[r][c]);
-        emit_ri(e, OP_li, v[k], 0);
-        emit_r(e, OP_if, in);
+        int jx = k & 1, yz = k >> 1;
+        emit_rrr(e, OP_add, dest, D[0][jx], Dyz[yz]);
+        emit_rrr(e, OP_add, addr, A[0][jx], Ayz[yz]);
+        /* v[k] = 0 where a coordinate is outside; the others load over it */
+        emit_rri(e, OP_gei, v[k], dest, 0);
+        emit_r(e, OP_if, v[k]);
         emit_rrri(e, OP_rldx8, v[k], dest, addr, (int32_t)g->a_vox);
         emit_none(e, OP_endif);
     }
-    for (int a = 0; a < 3; a++)
-        for (int j = 0; j < 2; j++)
-            emit_free(e, D[a][j]), emit_free(e, A[a][j]), emit_free(e, I[a][j]);
-    emit_free(e, dest), emit_free(e, addr), emit_free(e, in), emit_free(e, t);
+    for (int j = 0; j < 2; j++)
+        emit_free(e, D[0][j]), emit_free(e, A[0][j]);
+    for (int k = 0; k < 4; k++)
+        emit_free(e, Dyz[k]), emit_free(e, Ayz[k]);
+    emit_free(e, dest), emit_free(e, addr), emit_free(e, t), emit_free(e, out);
     emit_stage(e, "2.3 resample: classify the voxels through the tables");
 }
 
