@@ -9,8 +9,10 @@
  * port whose oldest request is blocked counts a conflict; blocked requests retry in a later
  * round.  A permutation therefore takes at least (PEs per cluster) rounds, and close to that
  * when destinations spread evenly over the ports.  A round costs router.setup (opening the
- * circuit through the stages) plus ceil(32 / router.bits_per_clock) clocks of data.  The
- * operation costs cost.rsend (or cost.rfetch) plus rounds x that.
+ * circuit through the stages) plus ceil(bits / router.bits_per_clock) clocks of data, bits =
+ * 32 for a register send or fetch; a PE-memory store carries its 32-bit word and the address
+ * (addr_bits), a PE-memory load the address out and its bytes back (8 x width: rldx8 moves 8
+ * data bits, not 32).  The operation costs cost.rsend (or cost.rfetch) plus rounds x that.
  * The middle stage is not modelled separately (router.middle = 0): only port conflicts. */
 #include <stdlib.h>
 #include <string.h>
@@ -749,7 +751,8 @@ int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
         dst[p] = v;
     }
     uint64_t rounds = route_memo(n, diff, st);
-    /* the request carries the address out, the data comes back on the same circuit */
-    *cycles = charge_bits(n, CLASS_RFETCH, rounds, words, 32 + addr_bits(pmem_bytes), st);
+    /* the request carries the address out, the data comes back on the same circuit: the
+     * loaded bytes only (8 bits for rldx8), the links being bit-serial at the port rate */
+    *cycles = charge_bits(n, CLASS_RFETCH, rounds, words, 8 * width + addr_bits(pmem_bytes), st);
     return 0;
 }

@@ -51,9 +51,9 @@ static void test_larger_machines(void **state)
         int cal;
     } files[] = {
         {"sim/configs/mp2-64k.cfg", 65536, 256, 1, 8, 1, 0},
-        {"sim/configs/mp2-64k-cal.cfg", 65536, 256, 99, 8, 1, 1},
+        {"sim/configs/mp2-64k-cal.cfg", 65536, 256, 105, 8, 1, 1},
         {"sim/configs/mp2-1m.cfg", 1048576, 1024, 1, 8, 1, 0},
-        {"sim/configs/mp2-1m-cal.cfg", 1048576, 1024, 99, 8, 1, 1},
+        {"sim/configs/mp2-1m-cal.cfg", 1048576, 1024, 105, 8, 1, 1},
     };
     mp2_machine s16, c16;
     assert_int_equal(machine_load(&s16, "sim/configs/mp2-16k.cfg"), 0);

@@ -85,6 +85,45 @@ static void test_identity_16_rounds(void **state)
     rig_free(&r);
 }
 
+/* A PE-memory load's round carries the address out and the loaded bytes back: on a
+ * permutation (16 rounds) rldx8 costs 16 x (setup + 8 + address bits), rldx32 24 bits more
+ * per round. */
+static void test_load_bits(void **state)
+{
+    (void)state;
+    rig r;
+    rig_init(&r, 32, 32);
+    const uint32_t P = r.m.pes;
+    mp2_pe pe;
+    pe_init(&pe, &r.m);
+    pe_materialise_bytes(&pe, 0, 64);
+    uint32_t *addr = mp2_calloc(P, 4), abits = 0;
+    while ((1u << abits) < r.m.pmem_bytes)
+        abits++;
+    for (uint32_t p = 0; p < P; p++) {
+        r.dest[p] = (p + 16) % P; /* the next cluster's PE: a permutation, 16 rounds */
+        *pe_byte(&pe, p, 5) = (uint8_t)p;
+    }
+    static const unsigned widths[2] = {1, 4};
+    for (int w = 0; w < 2; w++) {
+        mp2_netstats st = {0};
+        uint64_t cyc;
+        uint32_t bad;
+        int kind;
+        assert_int_equal(rtr_load(r.n, &pe, widths[w], r.out, r.dest, addr, 5, r.act, &cyc,
+                                  &bad, &kind, &st), 0);
+        assert_int_equal(st.router_rounds, 16);
+        assert_int_equal(cyc, r.m.cost[CLASS_RFETCH] +
+                                  16 * (r.m.router_setup + 8 * widths[w] + abits));
+        if (widths[w] == 1)
+            for (uint32_t p = 0; p < P; p++)
+                assert_int_equal(r.out[p], (uint8_t)r.dest[p]);
+    }
+    free(addr);
+    pe_free(&pe);
+    rig_free(&r);
+}
+
 static void test_random_permutation_16k(void **state)
 {
     (void)state;
@@ -776,6 +815,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_identity_16_rounds),
+        cmocka_unit_test(test_load_bits),
         cmocka_unit_test(test_random_permutation_16k),
         cmocka_unit_test(test_all_to_one),
         cmocka_unit_test(test_known_port_conflict),
