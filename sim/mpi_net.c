@@ -540,7 +540,8 @@ static int op_rldx(mp2_sim *s, const mp2_insn *in, unsigned width, uint64_t *cyc
     for (uint32_t p = 0; p < pe->pes; p++)
         if (act[p])
             dst[p] = c->xbuf[c->cur[owner(c, tgt[p])]++];
-    *cycles += route_finish(s, tgt, act, 0, CLASS_RFETCH, 32 + addr_bits(pe->pmem_bytes));
+    /* the address out, the loaded bytes back (sim/router.c, rtr_load) */
+    *cycles += route_finish(s, tgt, act, 0, CLASS_RFETCH, 8 * width + addr_bits(pe->pmem_bytes));
     free(tgt);
     return 0;
 }
