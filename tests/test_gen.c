@@ -112,6 +112,36 @@ static uint32_t rd32(const uint8_t *m)
     return (uint32_t)m[0] | (uint32_t)m[1] << 8 | (uint32_t)m[2] << 16 | (uint32_t)m[3] << 24;
 }
 
+/* How the program reads its voxels (gen_blocks.c, gen_frame.c): the baseline through the
+ * router from the owner PEs, with no ghost layer stored (wz one router load per virtual
+ * processor, wt its 8 corners), in the body and in the margin loop if there is one; the
+ * octree variants from the stored copy with its ghost layer, so without balancing no
+ * router load at all.  The baseline without precompositing also runs on the MP-1
+ * (tools/paper.sh), whose PEs have 48 registers. */
+static void check_structure(const gcase *c, const mp2_program *p, const gen_report *rep)
+{
+    uint32_t loads = 0, top = 0;
+    for (size_t i = 0; i < p->n; i++) {
+        const mp2_insn *in = &p->code[i];
+        loads += in->op == OP_rldx8 || in->op == OP_rldx32;
+        const char *f = mp2_ops[in->op].format;
+        for (size_t k = 0; f[k] && k < MP2_MAX_OPERANDS; k++)
+            if (f[k] == 'r' && in->a[k] >= top)
+                top = in->a[k] + 1u;
+    }
+    if ((c->alg == WARP_WZ || c->alg == WARP_WT) && !c->precomposite)
+        assert_true(top <= 48);
+    uint32_t copies = 1 + (rep->margin_max > 0);
+    if (c->alg == WARP_WZ || c->alg == WARP_WT) {
+        assert_int_equal(rep->ghost, 0);
+        assert_int_equal(loads, (c->alg == WARP_WT ? 8 : 1) * copies);
+    } else {
+        assert_true(rep->ghost > 0);
+        if (c->lb == 0)
+            assert_int_equal(loads, 0);
+    }
+}
+
 static void run_case(const gcase *c)
 {
     vol_t vol;
@@ -139,6 +169,7 @@ static void run_case(const gcase *c)
     uint64_t coll = 1;
     uint8_t *got = simulate(path, c->pes, &p, &end, &coll);
     assert_non_null(got);
+    check_structure(c, &p, &rep);
     int worst = 0;
     for (size_t i = 0; i < (size_t)n * n; i++) {
         int d = abs((int)got[i] - (int)want[i]);
