@@ -29,6 +29,25 @@
 
 enum { CHUNK = 64 };
 
+/* The lane parts twice, where the compiler can: for hosts with AVX2 (eight 32-bit lanes a
+ * vector, chosen at load time) and for the baseline x86-64 (four); the lanes are the same
+ * integer and IEEE f32 operations either way (no FMA, no contraction in ISO C), so the
+ * results are too.  Every element-wise kernel is inlined into pe_kernel so that both
+ * copies hold it. */
+#if defined(__x86_64__) && defined(__GNUC__) && defined(__has_attribute)
+#if __has_attribute(target_clones)
+#define LANE_CLONES __attribute__((target_clones("avx2", "default")))
+#endif
+#endif
+#ifndef LANE_CLONES
+#define LANE_CLONES
+#endif
+#if defined(__GNUC__)
+#define LANE_INLINE inline __attribute__((always_inline))
+#else
+#define LANE_INLINE inline
+#endif
+
 void pe_init(mp2_pe *pe, const mp2_machine *m)
 {
     pe_init_range(pe, m, 0, m->pes);
@@ -360,7 +379,7 @@ static inline int32_t i32(uint32_t u) { return (int32_t)u; }
 #define C_REG const uint32_t c = Cc[i]
 
 #define KERNEL(name)                                                                          \
-    static int k_##name(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1,           \
+    static LANE_INLINE int k_##name(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1,           \
                         mp2_lane *lx)
 #define OP_RR(name, expr)                                                                     \
     KERNEL(name) { EW_LOOP(NOLOAD, NOLOAD, expr) }
@@ -953,7 +972,8 @@ static void fill(mp2_pe *pe, const mp2_bent *b, uint32_t p0, uint32_t p1)
         D[p] = v;
 }
 
-int pe_kernel(mp2_pe *pe, const mp2_bent *b, uint32_t p0, uint32_t p1, mp2_lane *lx)
+LANE_CLONES int pe_kernel(mp2_pe *pe, const mp2_bent *b, uint32_t p0, uint32_t p1,
+                          mp2_lane *lx)
 {
     switch (b->kind) {
     case BENT_FILL:
