@@ -737,17 +737,38 @@ int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
         }
         diff |= memo_put(key, p, k);
     }
-    for (uint32_t p = 0; p < pes; p++) {
-        if (!active[p])
-            continue;
-        uint32_t v = 0;
-        const uint32_t t = src[p], a = addr[p] + imm;
-        if (!pe_straddles(a, width))
-            memcpy(&v, pe_byte(pe, t, a), width);
-        else
-            pe_read(pe, t, a, &v, width);
-        dst[p] = v;
+    /* one loop per width, so that each load is a single host load, not a call */
+#define LOAD_LOOP(W)                                                                          \
+    for (uint32_t p = 0; p < pes; p++) {                                                      \
+        if (!active[p])                                                                       \
+            continue;                                                                         \
+        const uint32_t t = src[p], a = addr[p] + imm;                                         \
+        if (W == 1 || !pe_straddles(a, W)) {                                                  \
+            const uint8_t *q = pe_byte(pe, t, a);                                             \
+            if (W == 1)                                                                       \
+                dst[p] = *q;                                                                  \
+            else if (W == 2) {                                                                \
+                uint16_t h;                                                                   \
+                memcpy(&h, q, 2);                                                             \
+                dst[p] = h;                                                                   \
+            } else {                                                                          \
+                uint32_t v = 0;                                                               \
+                memcpy(&v, q, W);                                                             \
+                dst[p] = v;                                                                   \
+            }                                                                                 \
+        } else {                                                                              \
+            uint32_t v = 0;                                                                   \
+            pe_read(pe, t, a, &v, W);                                                         \
+            dst[p] = v;                                                                       \
+        }                                                                                     \
     }
+    switch (width) {
+    case 1: LOAD_LOOP(1) break;
+    case 2: LOAD_LOOP(2) break;
+    case 3: LOAD_LOOP(3) break;
+    default: LOAD_LOOP(4) break;
+    }
+#undef LOAD_LOOP
     uint64_t rounds = route_memo(n, diff, st);
     /* the request carries the address out, the data comes back on the same circuit */
     *cycles = charge_bits(n, CLASS_RFETCH, rounds, words, 32 + addr_bits(pmem_bytes), st);
