@@ -711,6 +711,99 @@ static int direct(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1, mp
     return 0;
 }
 
+/* One PE's indirect load of width bytes at addr (inside PE memory) into R[p]. */
+static inline void load_one(const mp2_pe *pe, uint32_t p, uint32_t addr, unsigned width,
+                            uint32_t *R)
+{
+    uint32_t v = 0;
+    if (pe_straddles(addr, width))
+        pe_read(pe, p, addr, &v, width);
+    else
+        memcpy(&v, pe_byte(pe, p, addr), width);
+    R[p] = v;
+    if (pe->hw[p] < addr + width)
+        pe->hw[p] = addr + width;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__) && defined(__has_attribute)
+#if __has_attribute(target)
+#define LANE_GATHER 1
+#endif
+#endif
+#ifdef LANE_GATHER
+#include <immintrin.h>
+#include <stddef.h>
+_Static_assert(sizeof(mp2_memunit) == 16 && offsetof(mp2_memunit, stride) == 8,
+               "the gather reads unit strides as every fourth 32-bit word from the third");
+
+/* Whether gather_load may run: an AVX2 host, and every byte of the shadow at a 32-bit
+ * offset. */
+static int gather_ok(const mp2_pe *pe)
+{
+    return (uint64_t)pe->units * MP2_UNIT <= 0x7fffffffu &&
+           __builtin_cpu_supports("avx2");
+}
+
+/* An indirect load of width 1 or 4 from uniform units (a table every PE holds alike, kept
+ * once in the shadow) on PEs [p0, p1), eight PEs at a time: each lane's unit stride (0
+ * uniform, MP2_UNIT materialised) gathered from the unit table, then the values from the
+ * shadow; a byte comes from the aligned 32-bit word holding it, which never leaves its unit,
+ * and a word that straddles two units is loaded one PE at a time.  At the first eight with
+ * a lane in a materialised unit it stops (before touching them) and returns their first
+ * PE: one miss per PE in the host's memory, those the one-PE loop overlaps better than a
+ * gather does.  Else it returns p1.  The same bytes as the one-PE loop, the same
+ * high-water marks. */
+__attribute__((target("avx2"))) static uint32_t gather_load(mp2_pe *pe, uint32_t p0, uint32_t p1,
+                                                        const uint32_t *A, uint32_t imm,
+                                                        uint32_t *R, unsigned width)
+{
+    const uint32_t *M = pe->mask;
+    uint32_t *hw = pe->hw;
+    const int *strides = (const int *)(const void *)pe->unit + 2;
+    const int *shadow = (const int *)(const void *)pe->shadow;
+    const __m256i vimm = _mm256_set1_epi32((int)imm), v63 = _mm256_set1_epi32(63);
+    const __m256i zero = _mm256_setzero_si256();
+    const __m256i vw = _mm256_set1_epi32((int)width);
+    const __m256i lim = _mm256_set1_epi32(64 - (int)width); /* in-unit offsets that fit */
+    const __m256i low = width == 1 ? _mm256_set1_epi32(~3) : _mm256_set1_epi32(-1);
+    const __m256i keep = width == 1 ? _mm256_set1_epi32(0xff) : _mm256_set1_epi32(-1);
+    uint32_t p = p0;
+    for (; p + 8 <= p1; p += 8) {
+        __m256i m = _mm256_loadu_si256((const __m256i *)(const void *)(M + p));
+        if (_mm256_testz_si256(m, m))
+            continue;
+        const __m256i a = _mm256_add_epi32(_mm256_loadu_si256((const __m256i *)(const void *)(A + p)), vimm);
+        const __m256i u = _mm256_srli_epi32(a, MP2_UNIT_SHIFT);
+        const __m256i off = _mm256_and_si256(a, v63);
+        /* lanes whose access straddles two units: one PE at a time below */
+        const __m256i split = _mm256_and_si256(m, _mm256_cmpgt_epi32(off, lim));
+        m = _mm256_andnot_si256(split, m);
+        const __m256i str = _mm256_mask_i32gather_epi32(zero, strides, _mm256_slli_epi32(u, 2),
+                                                        m, 4);
+        if (!_mm256_testz_si256(str, str))
+            return p; /* a lane in a materialised unit */
+        const __m256i wo = _mm256_and_si256(off, low);
+        const __m256i is = _mm256_add_epi32(_mm256_slli_epi32(u, MP2_UNIT_SHIFT), wo);
+        __m256i v = _mm256_mask_i32gather_epi32(zero, shadow, is, m, 1);
+        if (width == 1)
+            v = _mm256_srlv_epi32(v, _mm256_slli_epi32(_mm256_and_si256(off, _mm256_set1_epi32(3)), 3));
+        v = _mm256_and_si256(v, keep);
+        __m256i *rp = (__m256i *)(void *)(R + p), *hp = (__m256i *)(void *)(hw + p);
+        _mm256_storeu_si256(rp, _mm256_blendv_epi8(_mm256_loadu_si256(rp), v, m));
+        const __m256i h = _mm256_loadu_si256(hp);
+        _mm256_storeu_si256(hp, _mm256_blendv_epi8(h, _mm256_max_epu32(h, _mm256_add_epi32(a, vw)), m));
+        if (!_mm256_testz_si256(split, split)) {
+            const uint32_t bits = (uint32_t)_mm256_movemask_ps(_mm256_castsi256_ps(split));
+            for (uint32_t b = bits; b; b &= b - 1) {
+                const uint32_t q = p + (uint32_t)__builtin_ctz(b);
+                load_one(pe, q, A[q] + imm, width, R);
+            }
+        }
+    }
+    return p;
+}
+#endif
+
 /* Indirect access: each active PE at rA + imm.  The first active PE of the range whose
  * address is outside PE memory makes it a LANE_FAULT (nothing done); a store into a uniform
  * unit a LANE_GROW (nothing done; lx->need says which units). */
@@ -759,6 +852,13 @@ static int indirect(mp2_pe *pe, const mp2_bent *bent, uint32_t p0, uint32_t p1,
             return LANE_GROW;
     }
     uint32_t *R = pe_col(pe, in->a[0]);
+#ifdef LANE_GATHER
+    if (!store && width != 2 && gather_ok(pe)) {
+        p0 = gather_load(pe, p0, p1, A, imm, R, width);
+        if (p0 == p1)
+            return 0;
+    }
+#endif
     /* One loop per width and direction, so each access is a single load or store, with the
      * memory of PE p + AHEAD prefetched when its unit is materialised: the accesses of
      * different PEs are independent and miss the host caches. */
