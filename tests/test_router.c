@@ -47,6 +47,15 @@ static void rig_free(rig *r)
 }
 
 /* The rig on a grid of cx x cy clusters. */
+/* A 32 x 32 rig with its PE memory, the first `bytes` of every PE materialised (0: none). */
+static void rig_with_pe(rig *r, mp2_pe *pe, uint32_t bytes)
+{
+    rig_init(r, 32, 32);
+    pe_init(pe, &r->m);
+    if (bytes)
+        pe_materialise_bytes(pe, 0, bytes);
+}
+
 static void rig_init_clusters(rig *r, uint32_t nx, uint32_t ny, uint32_t cx, uint32_t cy)
 {
     rig_init(r, nx, ny);
@@ -92,11 +101,9 @@ static void test_load_bits(void **state)
 {
     (void)state;
     rig r;
-    rig_init(&r, 32, 32);
-    const uint32_t P = r.m.pes;
     mp2_pe pe;
-    pe_init(&pe, &r.m);
-    pe_materialise_bytes(&pe, 0, 64);
+    rig_with_pe(&r, &pe, 64);
+    const uint32_t P = r.m.pes;
     uint32_t *addr = mp2_calloc(P, 4), abits = 0;
     while ((1u << abits) < r.m.pmem_bytes)
         abits++;
@@ -681,11 +688,9 @@ static void test_aliased_columns(void **state)
 {
     (void)state;
     rig r;
-    rig_init(&r, 32, 32);
-    const uint32_t P = r.m.pes;
     mp2_pe pe;
-    pe_init(&pe, &r.m);
-    pe_materialise_bytes(&pe, 0, 256);
+    rig_with_pe(&r, &pe, 256);
+    const uint32_t P = r.m.pes;
     for (uint32_t p = 0; p < P; p++)
         for (uint32_t a = 0; a < 256; a++)
             *pe_byte(&pe, p, a) = (uint8_t)(p * 31u + a * 7u);
