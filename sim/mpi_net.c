@@ -270,14 +270,6 @@ static uint64_t route_finish(mp2_sim *s, const uint32_t *target, const uint8_t *
     return cycles;
 }
 
-static uint32_t addr_bits(uint32_t pmem_bytes)
-{
-    uint32_t k = 0;
-    while (k < 32 && (1ull << k) < pmem_bytes)
-        k++;
-    return k;
-}
-
 /* Pack one message of w words per active PE p for the rank of target[p]: the words from
  * fill(p, out). */
 #define PACK(c, act, target, npe, w, FILL)                                                    \
@@ -510,7 +502,7 @@ static int op_rstx(mp2_sim *s, const mp2_insn *in, unsigned width, uint64_t *cyc
         if (pe->hw[t] < wtop)
             pe->hw[t] = wtop;
     }
-    *cycles += route_finish(s, dest, act, coll, CLASS_RSEND, 32 + addr_bits(pe->pmem_bytes));
+    *cycles += route_finish(s, dest, act, coll, CLASS_RSEND, rtr_store_bits(pe->pmem_bytes));
     return 0;
 }
 
@@ -541,7 +533,7 @@ static int op_rldx(mp2_sim *s, const mp2_insn *in, unsigned width, uint64_t *cyc
         if (act[p])
             dst[p] = c->xbuf[c->cur[owner(c, tgt[p])]++];
     /* the address out, the loaded bytes back (sim/router.c, rtr_load) */
-    *cycles += route_finish(s, tgt, act, 0, CLASS_RFETCH, 8 * width + addr_bits(pe->pmem_bytes));
+    *cycles += route_finish(s, tgt, act, 0, CLASS_RFETCH, rtr_load_bits(width, pe->pmem_bytes));
     free(tgt);
     return 0;
 }

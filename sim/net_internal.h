@@ -42,6 +42,27 @@ static inline uint32_t word_clocks(uint32_t bits_per_clock)
     return (32 + b - 1) / b;
 }
 
+/* Bits a router round carries for a PE-memory operation: a store its 32-bit word and the
+ * address, ceil(log2(pmem_bytes)) bits; a load the address out and its width bytes back (8
+ * data bits for rldx8).  mp2sim's router and mp2sim-mpi's both charge these. */
+static inline uint32_t rtr_addr_bits(uint32_t pmem_bytes)
+{
+    uint32_t k = 0;
+    while (k < 32 && (1ull << k) < pmem_bytes)
+        k++;
+    return k;
+}
+
+static inline uint32_t rtr_store_bits(uint32_t pmem_bytes)
+{
+    return 32 + rtr_addr_bits(pmem_bytes);
+}
+
+static inline uint32_t rtr_load_bits(unsigned width, uint32_t pmem_bytes)
+{
+    return 8 * width + rtr_addr_bits(pmem_bytes);
+}
+
 /* Cycles of one X-net transfer of dist steps (pipe mode, or copy mode if copy). */
 static inline uint64_t xnet_transfer_cycles(const mp2_machine *m, uint32_t dist, int copy)
 {

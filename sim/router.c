@@ -10,9 +10,10 @@
  * round.  A permutation therefore takes at least (PEs per cluster) rounds, and close to that
  * when destinations spread evenly over the ports.  A round costs router.setup (opening the
  * circuit through the stages) plus ceil(bits / router.bits_per_clock) clocks of data, bits =
- * 32 for a register send or fetch; a PE-memory store carries its 32-bit word and the address
- * (addr_bits), a PE-memory load the address out and its bytes back (8 x width: rldx8 moves 8
- * data bits, not 32).  The operation costs cost.rsend (or cost.rfetch) plus rounds x that.
+ * 32 for a register send or fetch; a PE-memory store carries its 32-bit word and the
+ * address, a PE-memory load the address out and its bytes back (8 x width: rldx8 moves 8 data
+ * bits, not 32; rtr_store_bits and rtr_load_bits, net_internal.h).  The operation costs
+ * cost.rsend (or cost.rfetch) plus rounds x that.
  * The middle stage is not modelled separately (router.middle = 0): only port conflicts. */
 #include <stdlib.h>
 #include <string.h>
@@ -529,15 +530,6 @@ int rtr_fetch(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint32_t *sr
     return 0;
 }
 
-/* Bits of a PE memory address: ceil(log2(pmem_bytes)). */
-static uint32_t addr_bits(uint32_t pmem_bytes)
-{
-    uint32_t k = 0;
-    while (k < 32 && (1ull << k) < pmem_bytes)
-        k++;
-    return k;
-}
-
 /* The bytes of aligned word `word` of PE pe already written by this operation (a 4-bit
  * mask in an open-addressing table keyed by (pe, word), cleared by the epoch). */
 static uint32_t hslot_of(const mp2_net *n, uint32_t pe, uint32_t word)
@@ -707,7 +699,7 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
             hw[t] = top;
     }
     uint64_t rounds = route_memo(n, diff, st);
-    *cycles = charge_bits(n, CLASS_RSEND, rounds, ns, 32 + addr_bits(pmem_bytes), st);
+    *cycles = charge_bits(n, CLASS_RSEND, rounds, ns, rtr_store_bits(pmem_bytes), st);
     return 0;
 }
 
@@ -774,6 +766,6 @@ int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
     uint64_t rounds = route_memo(n, diff, st);
     /* the request carries the address out, the data comes back on the same circuit: the
      * loaded bytes only (8 bits for rldx8), the links being bit-serial at the port rate */
-    *cycles = charge_bits(n, CLASS_RFETCH, rounds, words, 8 * width + addr_bits(pmem_bytes), st);
+    *cycles = charge_bits(n, CLASS_RFETCH, rounds, words, rtr_load_bits(width, pmem_bytes), st);
     return 0;
 }
