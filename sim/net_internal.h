@@ -15,8 +15,8 @@ struct mp2_net {
     uint32_t epoch;
     uint32_t *queue;      /* router: pending requests grouped by source port */
     uint32_t *qhead;      /* per source port: first index into queue */
-    uint32_t *port_busy;
-    uint32_t *port;       /* router port (cluster) of every PE, computed once */  /* router: round in which a destination port was last claimed */
+    uint32_t *port_busy;  /* router: round in which a destination port was last claimed */
+    uint32_t *port;       /* router port (cluster) of every PE, computed once */
     struct rtr_hslot *hslot; /* router stores: open-addressing set of (PE, aligned word)
                                 written, one slot in one place (a look-up is one cache miss) */
     uint32_t hsize;       /* slots, a power of two >= 4 pes (a message touches <= 2 words) */
