@@ -35,6 +35,9 @@ static const char usage[] =
     "  --threshold T     octree variants: voxels <= T are empty (default 0; -1: none)\n"
     "  --lb L            none|static|dynamic load balancing of octree nodes (default none)\n"
     "  --take N          dynamic balancing: nodes an idle PE takes (default 4)\n"
+    "  --node-loop K     octree without dynamic balancing: list (the paper's Fig. 6, one\n"
+    "                    loop over the list, a plural voxel loop per node; the default) or\n"
+    "                    level (one loop per level, the voxels of a node by ACU loops)\n"
     "  --precomposite    composite each source PE's run of a ray segment before sending\n"
     "  --pes P           1024, 4096, 16384, 65536, 262144 or 1048576: a square grid of\n"
     "                    PEs, 32x32 to 1024x1024 (default 16384; above 16K, machines larger\n"
@@ -59,13 +62,14 @@ typedef struct opts {
     uint32_t size, pes, take, pmem;
     vol_fit fit;
     warp_alg alg;
-    int threshold, lb, precomposite, native, progress;
+    int threshold, lb, precomposite, native, progress, node_loop;
     double view[3];
     cls_tf tf;
 } opts;
 
 enum { LB_NONE, LB_STATIC, LB_DYNAMIC };
 static const char *lb_names[] = { "none", "static", "dynamic" };
+static const char *loop_names[] = { "list", "level" }; /* GEN_LOOP_LIST, GEN_LOOP_LEVEL */
 
 static double now_ms(void)
 {
@@ -157,6 +161,11 @@ static int parse_args(int argc, char **argv, opts *o)
             for (int j = 0; j < 3; j++) if (!strcmp(v, lb_names[j])) k = j;
             if (k < 0) return mp2_error("--lb %s: expected none, static or dynamic", v);
             o->lb = k;
+        } else if (!strcmp(a, "--node-loop")) {
+            int k = -1;
+            for (int j = 0; j < 2; j++) if (!strcmp(v, loop_names[j])) k = j;
+            if (k < 0) return mp2_error("--node-loop %s: expected list or level", v);
+            o->node_loop = k;
         } else if (!strcmp(a, "--view")) {
             if (view_parse(v, o->view)) return -1;
         } else if (!strcmp(a, "--pmem")) {
@@ -231,6 +240,9 @@ static int write_json(const opts *o, const run *r, const char *png)
     fprintf(fp, "  \"alg\": \"%s\",\n  \"threshold\": %d,\n  \"lb\": \"%s\",\n"
             "  \"precomposite\": %s,\n  \"pes\": %u,\n", warp_alg_name(o->alg), o->threshold,
             lb_names[o->lb], o->precomposite ? "true" : "false", o->pes);
+    if (oct)
+        fprintf(fp, "  \"node_loop\": \"%s\",\n", o->lb == LB_DYNAMIC ? "dynamic"
+                                                                     : loop_names[o->node_loop]);
     fprintf(fp, "  \"view\": [%.6f, %.6f, %.6f],\n  \"tf\": [%.6f, %.6f, %.6f],\n"
             "  \"shade\": %s,\n", o->view[0], o->view[1], o->view[2], o->tf.t0, o->tf.t1,
             o->tf.amax, o->tf.shade ? "true" : "false");
@@ -467,7 +479,8 @@ int main(int argc, char **argv)
     if (rc == 0 && !o.native) {
         stage(warp_octree(o.alg) && o.lb == LB_STATIC ? "writing the frame and balance traces"
                                                        : "writing the frame trace");
-        gen_opts g = {o.alg, o.threshold, o.lb, o.precomposite, o.pmem ? o.pmem : 65536, o.take};
+        gen_opts g = {o.alg, o.threshold, o.lb, o.precomposite, o.pmem ? o.pmem : 65536, o.take,
+                      o.node_loop};
         gen_report rep;
         memset(&rep, 0, sizeof rep);
         if (gen_frame(&r.vol, &o.tf, &r.vw, &r.lay, &g, o.prefix, &rep) != 0) {

@@ -51,6 +51,7 @@ typedef struct gcase {
     uint32_t n, pes;
     warp_alg alg;
     int threshold, lb, precomposite;
+    int node_loop; /* GEN_LOOP_LIST (the paper's Fig. 6, 0) or GEN_LOOP_LEVEL */
 } gcase;
 
 /* Native warp and image as pwarp computes them. */
@@ -131,6 +132,25 @@ static void check_structure(const gcase *c, const mp2_program *p, const gen_repo
     }
     if ((c->alg == WARP_WZ || c->alg == WARP_WT) && !c->precomposite)
         assert_true(top <= 48);
+    /* The octree's node loop without dynamic balancing (gen_octree.c, node_loop): the paper's
+     * Fig. 6 as written is one while over the list and, inside it, the plural loop over the
+     * node's voxels: two global ORs.  Per level: one while per level and ACU voxel loops, so
+     * every global OR is a node while's. */
+    if (warp_octree(c->alg) && c->lb != 2) {
+        uint32_t gors = 0, voxel_gors = 0;
+        for (size_t i = 0; i < p->n; i++)
+            if (p->code[i].op == OP_gor) {
+                gors++;
+                voxel_gors += p->comment && p->comment[i] && strstr(p->comment[i], "voxels pi_i");
+            }
+        if (c->node_loop == GEN_LOOP_LIST) {
+            assert_int_equal(gors, 2);
+            assert_int_equal(voxel_gors, 1);
+        } else {
+            assert_true(gors >= 1);
+            assert_int_equal(voxel_gors, 0);
+        }
+    }
     uint32_t copies = 1 + (rep->margin_max > 0);
     if (c->alg == WARP_WZ || c->alg == WARP_WT) {
         assert_int_equal(rep->ghost, 0);
@@ -157,9 +177,9 @@ static void run_case(const gcase *c)
     native(c, &vol, &tf, &vw, &l, &scr, want);
 
     char prefix[400], path[420];
-    snprintf(prefix, sizeof prefix, "%s/%s_%u_%u_t%d_lb%d_p%d", tmpdir, warp_alg_name(c->alg), n,
-             c->pes, c->threshold, c->lb, c->precomposite);
-    gen_opts o = {c->alg, c->threshold, c->lb, c->precomposite, 65536, 4};
+    snprintf(prefix, sizeof prefix, "%s/%s_%u_%u_t%d_lb%d_p%d_l%d", tmpdir, warp_alg_name(c->alg),
+             n, c->pes, c->threshold, c->lb, c->precomposite, c->node_loop);
+    gen_opts o = {c->alg, c->threshold, c->lb, c->precomposite, 65536, 4, c->node_loop};
     gen_report rep;
     memset(&rep, 0, sizeof rep);
     assert_int_equal(gen_frame(&vol, &tf, &vw, &l, &o, prefix, &rep), 0);
@@ -255,30 +275,34 @@ static void run_case(const gcase *c)
 }
 
 static const gcase small[] = {
-    {"phantom:head", 32, 1024, WARP_WZ, 0, 0, 0},
-    {"phantom:head", 32, 1024, WARP_WT, 0, 0, 0},
-    {"phantom:head", 32, 1024, WARP_WZO, 0, 0, 0},
-    {"phantom:head", 32, 1024, WARP_WZO, 10, 0, 0},
-    {"phantom:head", 32, 1024, WARP_WTO, 0, 0, 0},
-    {"phantom:head", 32, 1024, WARP_WTO, -1, 0, 0},
-    {"phantom:head", 32, 1024, WARP_WTO, 10, 0, 0},
-    {"phantom:head", 32, 1024, WARP_WZO, 10, 1, 0},
-    {"phantom:head", 32, 1024, WARP_WTO, 10, 1, 0},
-    {"phantom:head", 32, 1024, WARP_WZO, 10, 2, 0},
-    {"phantom:head", 32, 1024, WARP_WTO, 10, 2, 0},
-    {"phantom:head", 32, 1024, WARP_WT, 0, 0, 1},
-    {"phantom:head", 32, 1024, WARP_WZO, 0, 0, 1},
-    {"phantom:head", 32, 1024, WARP_WTO, 10, 1, 1},
-    {"phantom:sphere", 32, 1024, WARP_WTO, 10, 2, 1},
+    {"phantom:head", 32, 1024, WARP_WZ, 0, 0, 0, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WT, 0, 0, 0, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WZO, 0, 0, 0, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WZO, 10, 0, 0, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WTO, 0, 0, 0, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WTO, -1, 0, 0, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WTO, 10, 0, 0, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WZO, 10, 1, 0, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WTO, 10, 1, 0, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WZO, 10, 2, 0, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WTO, 10, 2, 0, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WT, 0, 0, 1, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WZO, 0, 0, 1, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WTO, 10, 1, 1, GEN_LOOP_LIST},
+    {"phantom:sphere", 32, 1024, WARP_WTO, 10, 2, 1, GEN_LOOP_LIST},
+    {"phantom:head", 32, 1024, WARP_WZO, 10, 0, 0, GEN_LOOP_LEVEL},
+    {"phantom:head", 32, 1024, WARP_WTO, 10, 1, 0, GEN_LOOP_LEVEL},
+    {"phantom:head", 32, 1024, WARP_WTO, 10, 1, 1, GEN_LOOP_LEVEL},
 };
 
 static const gcase medium[] = {
-    {"phantom:head", 64, 4096, WARP_WT, 0, 0, 0},
-    {"phantom:head", 64, 4096, WARP_WZO, 0, 0, 0},
-    {"phantom:head", 64, 4096, WARP_WTO, 10, 1, 0},
-    {"phantom:head", 64, 4096, WARP_WTO, 10, 2, 0},
-    {"phantom:head", 64, 4096, WARP_WTO, 10, 1, 1},
-    {"phantom:box64", 64, 4096, WARP_WZO, 0, 1, 0},
+    {"phantom:head", 64, 4096, WARP_WT, 0, 0, 0, GEN_LOOP_LIST},
+    {"phantom:head", 64, 4096, WARP_WZO, 0, 0, 0, GEN_LOOP_LIST},
+    {"phantom:head", 64, 4096, WARP_WTO, 10, 1, 0, GEN_LOOP_LIST},
+    {"phantom:head", 64, 4096, WARP_WTO, 10, 2, 0, GEN_LOOP_LIST},
+    {"phantom:head", 64, 4096, WARP_WTO, 10, 1, 1, GEN_LOOP_LIST},
+    {"phantom:box64", 64, 4096, WARP_WZO, 0, 1, 0, GEN_LOOP_LIST},
+    {"phantom:head", 64, 4096, WARP_WTO, 10, 1, 0, GEN_LOOP_LEVEL},
 };
 
 static void test_small(void **state)
@@ -308,7 +332,7 @@ static void test_memory(void **state)
     assert_int_equal(vol_load("phantom:sphere", 256, VOL_FIT_ASPECT, &vol), 0);
     assert_int_equal(lay_init(&l, vol.n, 4096), 0);
     view_init(&vw, vol.n, 0, 0, 0);
-    gen_opts o = {WARP_WZO, 0, 0, 0, 65536, 4};
+    gen_opts o = {WARP_WZO, 0, 0, 0, 65536, 4, GEN_LOOP_LIST};
     snprintf(prefix, sizeof prefix, "%s/m256", tmpdir);
     mp2_set_progname("test_gen");
     fprintf(stderr, "(the next line is the expected generation error)\n");
@@ -337,7 +361,7 @@ static uint64_t composite_plural(const char *volume, uint32_t n, uint32_t pes, w
     view_init(&vw, vol.n, 30, 20, 10);
     snprintf(prefix, sizeof prefix, "%s/comp_%s_%u_%u_t%d", tmpdir, warp_alg_name(alg), n, pes,
              threshold);
-    gen_opts o = {alg, threshold, 0, 0, 65536, 4};
+    gen_opts o = {alg, threshold, 0, 0, 65536, 4, GEN_LOOP_LIST};
     assert_int_equal(gen_frame(&vol, &tf, &vw, l, &o, prefix, NULL), 0);
     snprintf(path, sizeof path, "%s.trace", prefix);
     mp2_program p;

@@ -23,7 +23,12 @@ typedef struct gen_opts {
     int precomposite;      /* composite runs of samples bound for one screen PE first */
     uint32_t pmem_bytes;   /* PE memory of the target machine (65536 on the MP-2) */
     uint32_t dyn_take;     /* dynamic balancing: nodes an idle PE takes */
+    int node_loop;         /* octree without dynamic balancing: GEN_LOOP_LIST, the paper's
+                            * Fig. 6 (one loop over the list, a plural voxel loop per node), or
+                            * GEN_LOOP_LEVEL (one loop per level, ACU voxel loops) */
 } gen_opts;
+
+enum { GEN_LOOP_LIST = 0, GEN_LOOP_LEVEL = 1 };
 
 /* What the generator measured while writing the program. */
 typedef struct gen_report {

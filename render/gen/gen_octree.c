@@ -4,20 +4,21 @@
  * Each PE's node list lies in its PMEM (NODES), one 11-byte record per node (gen_internal.h:
  * home PE, level, local corner x y z, value, Morton code), in the order the PE processes them
  * (sorted by level, as the paper sorts them; after static balancing, the balanced lists
- * sorted by level again, stably).  Static or no balancing:
+ * sorted by level again, stably).  Static or no balancing, the paper's Fig. 6 as written
+ * (node_loop, GEN_LOOP_LIST):
  *
- *   for L = 0 .. max level                    the ACU's loop (unrolled by the generator)
- *     while (any PE has a level-L node left)  global OR of (index < end of level L) feeding bz
- *       [PEs with no level-L node left sit masked]
- *       pi = node corner + (2^L - 1)/2          pointRepresentedByNode
- *       pi' = M pi;  p = T^-1 pi'               gen_assign, gen_recon
- *       value = interpolate(p)                  gen_resample (the f32 sequence of sample.h)
- *       L = 0: send(value, pi')                 the node is its one voxel
- *       L > 0: for every voxel pi_i of the node ACU loops, 2^L per axis
- *                pi_i' = M pi_i; send(value, pi_i')
+ *   while (any PE has a node left)            global OR of (index < list end) feeding bz
+ *     [PEs with no node left sit masked]
+ *     pi = node corner + (2^level - 1)/2        pointRepresentedByNode
+ *     pi' = M pi;  p = T^-1 pi'                 gen_assign, gen_recon
+ *     value = interpolate(p)                    gen_resample (the f32 sequence of sample.h)
+ *     for j < 8^level (global OR)               for all 3D voxels pi_i of the node: plural,
+ *       pi_i' = M pi_i; send(value, pi_i')      as long as the largest node of the step
  *
- * Dynamic balancing keeps one loop over the PE's remaining nodes of any level, so there the
- * voxel loop is plural, over 8^level voxels, driven by a global OR.
+ * --node-loop level (GEN_LOOP_LEVEL) runs one such while per level instead, each to the end of
+ * that level in the sorted list, with the voxels of a level-L node stepped by ACU loops (2^L per
+ * axis) and a level-0 node sending to the pi' it has.  Dynamic balancing keeps one loop over
+ * the PE's remaining nodes of any level, with the plural voxel loop.
  *
  * Voxels for the interpolation come from the PE's stored block when the node's home is the
  * PE itself.  Static balancing moves each node with its voxel data ("Load balancing is
@@ -83,8 +84,8 @@ void gen_oct_plan(gen_ctx *g)
 /* The margin processors in the node loop.  "The load is balanced in terms of number of nodes
  * per PE and thus the maximum number of interpolation is minimized on a SIMD architecture"
  * (Fig. 11): a margin processor is one more interpolation, so it runs as one more level-0
- * record in the level-0 phase of the node loop, on a PE the balanced lists leave short of the
- * longest, in a step the loop takes anyway.  A separate margin loop adds as many steps as the
+ * record at the head of the node loop (of its level-0 phase, --node-loop level), on a PE the
+ * balanced lists leave short of the longest, in a step the loop takes anyway.  A separate margin loop adds as many steps as the
  * most margin processors any PE holds, whatever their count over all PEs (at 64³ on 16K, 13
  * margin processors in all made 4 margin steps beside 4 node steps), so the frame's time
  * followed the view.  First choice: the least loaded PE whose stored block holds the voxels
@@ -103,9 +104,12 @@ void gen_oct_place_margins(gen_ctx *g)
                                                                           sizeof *pe_of);
     uint32_t *home_of = mp2_calloc(g->mtotal ? g->mtotal : 1, sizeof *home_of);
     uint32_t lmax = 0;
+    /* the steps a PE's list takes: the whole list in the paper's loop, its level-0 part in
+     * the per-level loop's level-0 phase */
+    int level0 = g->o->node_loop == GEN_LOOP_LEVEL;
     for (uint32_t pe = 0; pe < l->pes; pe++) {
         for (uint32_t k = g->plan.first[pe]; k < g->plan.first[pe + 1]; k++)
-            if (g->os.node[g->plan.list[k]].level == 0)
+            if (!level0 || g->os.node[g->plan.list[k]].level == 0)
                 load[pe]++;
         if (load[pe] > lmax)
             lmax = load[pe];
@@ -645,42 +649,69 @@ static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec, int idx,
     emit_sfree(e, s);
 }
 
-/* The paper's loop: while (currentNode < endOfLocalList) over the PE's own (or statically
- * balanced) list, sorted by level ("Then nodes are sorted by their level, so as to process
- * similar octree nodes in each processor", Sect. 3).  An MPL programmer makes the sort pay:
- * one while loop per level, each to the end of that level in the PE's list, so the PEs that
- * work in a step all hold a node of the same size and the node's voxel loop is the ACU's, of
- * a length it knows, instead of a plural loop as long as the largest node any PE holds. */
+/* One step of the node loop: while (currentNode < end), end from OCON + at (Fig. 6), the
+ * record's node of level L (L < 0: any level, from the record). */
+typedef struct node_regs { int cnt, idx, rec, act, s; } node_regs;
+
+static void node_while(gen_ctx *g, emit_t *e, const gen_regs *R, int zero, int32_t at, int L,
+                       const node_regs *n)
+{
+    int cnt = n->cnt, idx = n->idx, rec = n->rec, act = n->act, s = n->s;
+    emit_rsi(e, OP_ld32, cnt, zero, (int32_t)g->a_ocon + at);
+    const char *top = emit_label(e, "node"), *done = emit_label(e, "nodedone");
+    emit_place(e, top);
+    emit_stage(e, "2.0 octree: while (currentNode < endOfLocalList), global OR (Fig. 6)");
+    emit_rrr(e, OP_lt, act, idx, cnt);
+    emit_sr(e, OP_gor, s, act);
+    emit_sl(e, OP_bz, s, done);
+    emit_r(e, OP_if, act);
+    gen_node(g, e, R, rec, idx, L);
+    emit_stage(e, "2.0 octree: currentNode = next(currentNode)");
+    emit_rri(e, OP_addi, idx, idx, 1);
+    emit_rri(e, OP_addi, rec, rec, NR_BYTES);
+    emit_none(e, OP_endif);
+    emit_l(e, OP_jmp, top);
+    emit_place(e, done);
+}
+
+/* The paper's loop (Fig. 6): while (currentNode < endOfLocalList) over the PE's own (or
+ * statically balanced) list, sorted by level ("Then nodes are sorted by their level, so as to
+ * process similar octree nodes in each processor", Sect. 3).
+ *   GEN_LOOP_LIST (the default): Fig. 6 as written, one while loop over the whole list; per
+ *     node pi' = M pi and the sample, then "for all 3D voxels pi_i to be affected: pi'_i =
+ *     M pi_i; send(value, pi'_i)", a plural loop over the node's 8^level voxels (a level-0
+ *     node runs it once, computing M of its one voxel again, as the pseudo-code does), as
+ *     long as the largest node any PE holds in that step.  The sort then groups a PE's
+ *     nodes of one size but does not line the PEs' levels up: a step in which one PE works
+ *     on a level-1 node and the others on level-0 nodes runs 8 voxel iterations for all.
+ *     This is also what the paper reports of condensation: "Condensation of octree nodes to
+ *     higher levels was a smaller impact than simply skipping empty space" (Sect. 5).
+ *   GEN_LOOP_LEVEL (--node-loop level): the sort made to pay, one while loop per level, each
+ *     to the end of that level in the PE's list, so the PEs working in a step all hold a node
+ *     of the same size, whose voxels are stepped by ACU loops of a length the ACU knows, and
+ *     a level-0 node sends to the pi' it has computed.  The paper does not describe this; it
+ *     is what the simulator can show such a program would have saved. */
 static void node_loop(gen_ctx *g, emit_t *e, const gen_regs *R, int zero)
 {
     emit_stage(e, "2.0 octree: currentNode = head(octreeList) (Fig. 6)");
-    int cnt = emit_reg(e), idx = emit_reg(e), rec = emit_reg(e), act = emit_reg(e);
-    int s = emit_sreg(e);
+    node_regs n = {emit_reg(e), emit_reg(e), emit_reg(e), emit_reg(e), emit_sreg(e)};
+    int idx = n.idx, rec = n.rec;
     /* from the PE's margin records (before the list; none: index 0) into its list */
     emit_rsi(e, OP_ld32, idx, zero, (int32_t)(g->a_ocon + OC_I0));
     emit_rsi(e, OP_ld32, rec, zero, (int32_t)(g->a_ocon + OC_R0));
-    for (uint32_t lv = 0; lv <= g->os.max_level; lv++) {
-        if (g->os.per_level[lv] == 0 && !(lv == 0 && g->ntotal))
-            continue;
-        emit_stage(e, "2.0 octree: the nodes of level %u: to the end of the level in the list", lv);
-        emit_rsi(e, OP_ld32, cnt, zero, (int32_t)(g->a_ocon + OC_LEND + 4 * lv));
-        const char *top = emit_label(e, "node"), *done = emit_label(e, "nodedone");
-        emit_place(e, top);
-        emit_stage(e, "2.0 octree: while (currentNode < endOfLocalList), global OR (Fig. 6)");
-        emit_rrr(e, OP_lt, act, idx, cnt);
-        emit_sr(e, OP_gor, s, act);
-        emit_sl(e, OP_bz, s, done);
-        emit_r(e, OP_if, act);
-        gen_node(g, e, R, rec, idx, (int)lv);
-        emit_stage(e, "2.0 octree: currentNode = next(currentNode)");
-        emit_rri(e, OP_addi, idx, idx, 1);
-        emit_rri(e, OP_addi, rec, rec, NR_BYTES);
-        emit_none(e, OP_endif);
-        emit_l(e, OP_jmp, top);
-        emit_place(e, done);
+    if (g->o->node_loop == GEN_LOOP_LIST) {
+        node_while(g, e, R, zero, OC_NN, -1, &n);
+    } else {
+        for (uint32_t lv = 0; lv <= g->os.max_level; lv++) {
+            if (g->os.per_level[lv] == 0 && !(lv == 0 && g->ntotal))
+                continue;
+            emit_stage(e, "2.0 octree: the nodes of level %u: to the end of the level in the list",
+                       lv);
+            node_while(g, e, R, zero, OC_LEND + 4 * (int32_t)lv, (int)lv, &n);
+        }
     }
-    emit_free(e, cnt), emit_free(e, idx), emit_free(e, rec), emit_free(e, act);
-    emit_sfree(e, s);
+    emit_free(e, n.cnt), emit_free(e, idx), emit_free(e, rec), emit_free(e, n.act);
+    emit_sfree(e, n.s);
 }
 
 /* Dynamic balancing inside the render loop (see the file comment). */
