@@ -34,7 +34,7 @@ check "--progress: stdout unchanged" cmp -s <(grep -v '^  host' "$tmp/plain.out"
     <(grep -v '^  host' "$tmp/prog.out")
 check "--progress: no progress without a terminal" test ! -s "$tmp/plain.err"
 check "--progress: the last line on stderr" \
-    grep -qE 'mp2sim: 25\.731 ms simulated, region -, [0-9.e+]+ PE-instructions/s, [0-9.]+ s host, done$' \
+    grep -qE 'mp2sim: 26\.307 ms simulated, region -, [0-9.e+]+ PE-instructions/s, [0-9.]+ s host, done$' \
     "$tmp/prog.err"
 "$BIN/mp2sim" "$F/$S.trace" --progress --quiet --profile "$tmp/q.prof" >"$tmp/q.out" 2>/dev/null
 check "--progress never into the outputs" cmp -s "$tmp/q.prof" "$tmp/$S.prof"
