@@ -89,14 +89,21 @@
  *              "The load is balanced in terms of number of nodes per PE and thus the maximum
  *              number of interpolation is minimized on a SIMD architecture" (Fig. 11): a
  *              margin processor is one more interpolation, so (no dynamic balancing) it runs
- *              as a level-0 record in the node loop's level-0 phase on a PE the balanced
+ *              as a level-0 record at the head of the node loop on a PE the balanced
  *              lists leave short, with static balancing fetching its voxels through the router
  *              when no PE near it has room (gen_oct_place_margins); not as a loop of its own,
  *              whose length, the most margin processors on one PE, made the frame's time
  *              follow the view (Fig. 9: "constant runtime over view angle").
- *              "Then nodes are sorted by their level, so as to process similar
- *              octree nodes in each processor" (Sect. 3): the node loop runs one level at a
- *              time, the voxels of a node in ACU loops (gen_octree.c).
+ *              The node loop is Fig. 6 as written: one while over the PE's list and, per
+ *              node, a plural loop "for all 3D voxels pi_i to be affected" that computes
+ *              pi'_i = M pi_i and sends; "Then nodes are sorted by their level, so as to
+ *              process similar octree nodes in each processor" (Sect. 3) sorts each list, and
+ *              "Condensation of octree nodes to higher levels was a smaller impact than
+ *              simply skipping empty space" (Sect. 5) is what that loop gives: a step in
+ *              which any PE holds a condensed node runs its voxel loop on every PE.  The
+ *              paper does not describe a program that runs one level at a time with ACU voxel
+ *              loops; it is there as --node-loop level, to show what it would save
+ *              (gen_octree.c).
  *              "Load balancing is performed by exchanging nodes and volume data among
  *              neighbors" (Sect. 3): a statically balanced node carries a brick of its voxels
  *              (gen_octree.c), so a frame never reads a moved node's voxels remotely.

@@ -38,8 +38,8 @@ struct gen_ctx {
     int32_t (*mq)[3];       /* [total] coordinates */
     uint32_t mmax;
     uint64_t mtotal;
-    /* octree variants without dynamic balancing: margin processors that run in the node
-     * loop's level-0 phase as level-0 records (gen_oct_place_margins), grouped by PE */
+    /* octree variants without dynamic balancing: margin processors that run at the head of
+     * the node loop as level-0 records (gen_oct_place_margins), grouped by PE */
     uint32_t *ncount;       /* [pes] */
     uint32_t *nfirst;       /* [pes + 1] */
     int32_t (*nq)[3];       /* [total] coordinates */

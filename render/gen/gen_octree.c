@@ -30,8 +30,8 @@
  * router (rldx8), under a plural if/else so both paths are issued: "dynamic load balancing
  * drove the communication costs higher than the improved efficiences in redistributed work"
  * (Sect. 6).  Empty space sends nothing; margin processors run only where their sample reads
- * a non-empty voxel (render/warp.c, margin_pass), and without dynamic balancing they run in
- * the node loop's level-0 phase as level-0 records of their own (gen_oct_place_margins),
+ * a non-empty voxel (render/warp.c, margin_pass), and without dynamic balancing they run at
+ * the head of the node loop as level-0 records of their own (gen_oct_place_margins),
  * right-aligned before the list, so the loop starts at minus their count (OCON).  A record's
  * local corner is stored plus NR_BIAS, so a margin processor's corner, outside the cube, fits
  * its bytes; the frame subtracts the bias where it adds the home block's origin.
@@ -274,7 +274,7 @@ int gen_oct_layout(gen_ctx *g, emit_t *e)
         g->a_dyn = (uint32_t)a;
     }
     /* the margin processors the node loop runs (gen_oct_place_margins), right-aligned just
-     * before the list so the level-0 phase runs through them into the list */
+     * before the list so the node loop (its level-0 phase) runs through them into the list */
     if (g->nmax && emit_alloc(e, "margin processors of the node loop (11-byte records)",
                               g->nmax * NR_BYTES, 4) < 0)
         return -1;
