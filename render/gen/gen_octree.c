@@ -85,10 +85,10 @@ void gen_oct_plan(gen_ctx *g)
  * per PE and thus the maximum number of interpolation is minimized on a SIMD architecture"
  * (Fig. 11): a margin processor is one more interpolation, so it runs as one more level-0
  * record at the head of the node loop (of its level-0 phase, --node-loop level), on a PE the
- * balanced lists leave short of the longest, in a step the loop takes anyway.  A separate margin loop adds as many steps as the
- * most margin processors any PE holds, whatever their count over all PEs (at 64³ on 16K, 13
- * margin processors in all made 4 margin steps beside 4 node steps), so the frame's time
- * followed the view.  First choice: the least loaded PE whose stored block holds the voxels
+ * balanced lists leave short of the longest, in a step the loop takes anyway.  A separate
+ * margin loop adds as many steps as the most margin processors any PE holds, whatever their
+ * count over all PEs (at 64³ on 16K, 13 margin processors in all made 4 margin steps beside 4
+ * node steps), so the frame's time followed the view.  First choice: the least loaded PE whose stored block holds the voxels
  * the sample reads.  When all of those are as loaded as the most loaded PE, with static
  * balancing the least loaded PE of the machine takes it (the router does not care about
  * distance) and fetches the voxels the sample reads from their owners through the router
@@ -649,8 +649,8 @@ static void gen_node(gen_ctx *g, emit_t *e, const gen_regs *R, int rec, int idx,
     emit_sfree(e, s);
 }
 
-/* One step of the node loop: while (currentNode < end), end from OCON + at (Fig. 6), the
- * record's node of level L (L < 0: any level, from the record). */
+/* A while loop of the node loop (Fig. 6): while (currentNode < end), the end read from OCON
+ * + at, each step one node of level L (L < 0: any level, read from its record). */
 typedef struct node_regs { int cnt, idx, rec, act, s; } node_regs;
 
 static void node_while(gen_ctx *g, emit_t *e, const gen_regs *R, int zero, int32_t at, int L,
@@ -694,7 +694,12 @@ static void node_while(gen_ctx *g, emit_t *e, const gen_regs *R, int zero, int32
 static void node_loop(gen_ctx *g, emit_t *e, const gen_regs *R, int zero)
 {
     emit_stage(e, "2.0 octree: currentNode = head(octreeList) (Fig. 6)");
-    node_regs n = {emit_reg(e), emit_reg(e), emit_reg(e), emit_reg(e), emit_sreg(e)};
+    node_regs n; /* allocated in this order (an initializer list's order is unspecified) */
+    n.cnt = emit_reg(e);
+    n.idx = emit_reg(e);
+    n.rec = emit_reg(e);
+    n.act = emit_reg(e);
+    n.s = emit_sreg(e);
     int idx = n.idx, rec = n.rec;
     /* from the PE's margin records (before the list; none: index 0) into its list */
     emit_rsi(e, OP_ld32, idx, zero, (int32_t)(g->a_ocon + OC_I0));
