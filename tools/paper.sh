@@ -306,7 +306,10 @@ done
 echo
 echo "## rms error of the held-out cells"
 echo
-awk '{ k = $1; n[k]++; s[k] += $3 * $3; kind[k] = $2 }
+# the targets of the held-out cells (Table 3: each cell within +-25 %, Table 4 +-0.2, ...)
+awk 'BEGIN { tol["5"] = 10; tol["6"] = 0.2; tol["3"] = 25; tol["4"] = 0.2; tol["2"] = 10; tol["7"] = 3 }
+     { k = $1; n[k]++; s[k] += $3 * $3; kind[k] = $2
+       if ((k in tol) && ($3 < 0 ? -$3 : $3) <= tol[k] + 1e-9) in_t[k]++ }
      END { split("5 6 3 4 2 2ms 2rms 7 1", order, " ")
            name["5"] = "Table 5 (other cells), relative"; name["6"] = "Table 6 speedups, absolute"
            name["3"] = "Table 3, relative"; name["4"] = "Table 4 speedups, absolute"
@@ -315,6 +318,8 @@ awk '{ k = $1; n[k]++; s[k] += $3 * $3; kind[k] = $2 }
            name["1"] = "Table 1 Mvoxels/s, relative"
            for (i = 1; i <= 9; i++) { k = order[i]; if (!(k in n)) continue
                r = sqrt(s[k] / n[k]); u = kind[k] == "rel" ? "%" : kind[k] == "pts" ? " pts" : ""
-               printf "- %s: rms %.2f%s over %d cells\n", name[k], r, u, n[k] } }' "$ERR"
+               w = ""
+               if (k in tol) w = sprintf("; %d within the target, +-%g%s", in_t[k], tol[k], u)
+               printf "- %s: rms %.2f%s over %d cells%s\n", name[k], r, u, n[k], w } }' "$ERR"
 } | tee "$OUT/tables.md"
 bash tools/paper-figs.sh "$OUT"
