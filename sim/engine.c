@@ -56,6 +56,8 @@ struct mp2_engine {
     uint32_t nchunks;
     chunk *ch;
     unsigned run_threads; /* threads taking part in the current pass */
+    mp2_task_fn *job;     /* what they run: job(job_arg, t, run_threads) on thread t */
+    void *job_arg;
     int counts_valid;     /* ch[].lx.nact are the ranges' active counts now */
     chunk whole;          /* a short run goes over all PEs as one range */
     /* the worker pool (threads - 1 workers; the calling thread is number 0) */
@@ -172,7 +174,7 @@ static void *worker(void *arg)
         if (e->quit)
             return NULL;
         if (t < e->run_threads)
-            run_share(e, t);
+            e->job(e->job_arg, t, e->run_threads);
         atomic_fetch_sub_explicit(&e->pending, 1, memory_order_acq_rel);
     }
 }
@@ -214,27 +216,50 @@ static void stop_pool(struct mp2_engine *e)
     pthread_mutex_destroy(&e->mu);
 }
 
-/* One pass over every range still running, on all threads. */
-static void pass(struct mp2_engine *e)
+/* fn(arg, t, run_threads) on threads t = 0 .. run_threads - 1 (the calling thread is 0);
+ * returns when every one has finished. */
+static void run_job(struct mp2_engine *e, mp2_task_fn *fn, void *arg)
 {
     if (e->run_threads <= 1 || e->nworkers == 0) {
         e->run_threads = 1;
-        run_share(e, 0);
+        fn(arg, 0, 1);
         return;
     }
+    e->job = fn;
+    e->job_arg = arg;
     atomic_store_explicit(&e->pending, e->nworkers, memory_order_relaxed);
     pthread_mutex_lock(&e->mu);
     atomic_fetch_add_explicit(&e->gen, 1, memory_order_release);
     if (e->sleepers)
         pthread_cond_broadcast(&e->go);
     pthread_mutex_unlock(&e->mu);
-    run_share(e, 0);
+    fn(arg, 0, e->run_threads);
     unsigned spins = 0;
     while (atomic_load_explicit(&e->pending, memory_order_acquire) != 0)
         if (++spins < SPIN)
             cpu_relax();
         else
             sched_yield();
+}
+
+static void share_job(void *arg, unsigned t, unsigned nt)
+{
+    (void)nt;
+    run_share(arg, t);
+}
+
+/* One pass over every range still running, on all threads. */
+static void pass(struct mp2_engine *e)
+{
+    run_job(e, share_job, e);
+}
+
+/* The pool as the networks use it (net_set_workers): every thread of the pool. */
+static void net_job(void *ctx, mp2_task_fn *fn, void *arg)
+{
+    struct mp2_engine *e = ctx;
+    e->run_threads = e->threads;
+    run_job(e, fn, arg);
 }
 
 static void layout(struct mp2_engine *e)
@@ -287,6 +312,8 @@ void sim_set_engine(mp2_sim *s, const mp2_engine_opts *o)
     e->block = o->block ? (o->block + 63) / 64 * 64 : DEFAULT_BLOCK;
     if (e->threads > 1 && !e->plain)
         start_pool(e);
+    if (s->net)
+        net_set_workers(s->net, e->nworkers ? net_job : NULL, e, e->nworkers + 1);
     layout(e);
 }
 

@@ -24,6 +24,10 @@ struct mp2_net {
     struct rtr_arb *arb;  /* router arbitration scratch (router.c), made on first use */
     float *fbuf;          /* reductions: f32 tree */
     uint8_t *fhave;
+    /* host threads (net_set_workers): the router's data movement runs on them */
+    void (*run)(void *ctx, mp2_task_fn *fn, void *arg);
+    void *run_ctx;
+    unsigned threads;
 };
 
 /* A slot of the router stores' set: in use this operation when tag == hepoch. */

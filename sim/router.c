@@ -15,6 +15,7 @@
  * bits, not 32; rtr_store_bits and rtr_load_bits, net_internal.h).  The operation costs
  * cost.rsend (or cost.rfetch) plus rounds x that.
  * The middle stage is not modelled separately (router.middle = 0): only port conflicts. */
+#include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -42,9 +43,9 @@ struct rtr_arb {
     uint32_t *snext;            /* store: per sender, the next one to the same target */
     uint32_t *slist;            /* store: the active senders, ascending */
     uint32_t *mlist;            /* store: the targets with more than one sender */
-    uint32_t *order;            /* store: the senders by the memory unit they write into */
+    uint32_t *order;            /* store: the senders by destination range, then unit */
     uint8_t *won;               /* store: per sender, the bytes of its range it wins */
-    uint32_t *ucnt;             /* store: per memory unit, zero between operations */
+    uint32_t *ucnt;             /* store: per (unit, destination range), zero between ops */
     uint32_t ucap;              /* units ucnt has room for */
     uint32_t tepoch;
     uint32_t *live;             /* source ports with pending requests, ascending */
@@ -386,20 +387,114 @@ static void route_forget(mp2_net *n)
     n->arb->mvalid = 0;
 }
 
-/* The rounds of the pattern now in mkey; changed: some PE's key differs from the last
- * pattern's. */
-static uint64_t route_memo(mp2_net *n, uint32_t changed, mp2_netstats *st)
+/* Whether the pattern now in mkey must be arbitrated; changed: some PE's key differs from
+ * the last pattern's. */
+static int memo_stale(const mp2_net *n, uint32_t changed)
+{
+    return !(n->arb->mvalid && changed == 0);
+}
+
+/* Arbitrate the pattern in mkey: the memo's result from now on. */
+static void memo_arbitrate(mp2_net *n)
 {
     struct rtr_arb *a = n->arb;
-    if (!(a->mvalid && changed == 0)) {
-        mp2_netstats loc = {0};
-        a->mrounds = arbitrate(n, a->mkey, &loc);
-        a->mconflicts = loc.router_conflicts;
-        a->mvalid = 1;
-    }
+    mp2_netstats loc = {0};
+    a->mrounds = arbitrate(n, a->mkey, &loc);
+    a->mconflicts = loc.router_conflicts;
+    a->mvalid = 1;
+}
+
+/* The memo's rounds, its conflicts added to st. */
+static uint64_t memo_rounds(const mp2_net *n, mp2_netstats *st)
+{
     if (st)
-        st->router_conflicts += a->mconflicts;
-    return a->mrounds;
+        st->router_conflicts += n->arb->mconflicts;
+    return n->arb->mrounds;
+}
+
+/* The rounds of the pattern now in mkey (arbitrated when stale). */
+static uint64_t route_memo(mp2_net *n, uint32_t changed, mp2_netstats *st)
+{
+    if (memo_stale(n, changed))
+        memo_arbitrate(n);
+    return memo_rounds(n, st);
+}
+
+/* ---- PE-memory operations on the host threads (net_set_workers) ----
+ * An rldx/rstx operation's work is split into items that the threads claim one at a time,
+ * in item order.  A load: first the checks of R ranges of the requesting PEs (each writes
+ * its PEs' keys of the pattern and reports its first fault and its counts), then the
+ * arbitration, when the pattern is new, as item 0, and the loads of the R ranges (each
+ * writes only its own PEs' destination register).  A store: its checks and collisions run
+ * on the calling thread (they materialise units and chain the senders of a target), then the
+ * arbitration and the writes of R ranges of destination PEs (each writes only its own PEs'
+ * memory and high-water marks).  No item reads what another writes, and what the items
+ * report is combined in item order afterwards, so every byte and count is the serial one
+ * for any number of threads.  The arbitration is serial by nature (the rounds of the whole
+ * pattern); as one item it overlaps the data movement instead of adding to it. */
+enum { RTR_RANGES_MAX = 64, RTR_RANGES_PER_THREAD = 8 };
+
+typedef struct rtr_job {
+    mp2_net *n;
+    void (*item)(struct rtr_job *j, uint32_t i);
+    uint32_t nitems;
+    atomic_uint next;          /* the next item to claim */
+    uint32_t R;                /* ranges */
+    int arb;                   /* item 0 arbitrates; range r is item arb + r */
+    const mp2_pe *pe;
+    unsigned width;
+    uint32_t *dst;             /* load: the destination register */
+    const uint32_t *tgt, *addr, *val, *order; /* store: val; the senders by (range, unit) */
+    const uint8_t *active, *won;
+    uint32_t imm;
+    uint32_t fpe[RTR_RANGES_MAX];  /* load check: per range, the first bad PE */
+    int fkind[RTR_RANGES_MAX];     /* its fault (0: none) */
+    uint32_t words[RTR_RANGES_MAX], diff[RTR_RANGES_MAX]; /* active PEs, key bits changed */
+    uint32_t seg[RTR_RANGES_MAX + 1]; /* store: range r's senders order[seg[r] .. seg[r + 1]) */
+} rtr_job;
+
+/* Ranges an operation is split into: one without threads. */
+static uint32_t job_ranges(const mp2_net *n)
+{
+    const uint64_t r = (uint64_t)n->threads * RTR_RANGES_PER_THREAD;
+    return n->threads <= 1 ? 1 : r < RTR_RANGES_MAX ? (uint32_t)r : RTR_RANGES_MAX;
+}
+
+/* First PE of range r of R over pes PEs; a store's target t is in range t R / pes. */
+static uint32_t range_lo(uint32_t pes, uint32_t R, uint32_t r)
+{
+    return (uint32_t)((uint64_t)pes * r / R);
+}
+
+static uint32_t range_of(uint32_t pes, uint32_t R, uint32_t t)
+{
+    return (uint32_t)((uint64_t)t * R / pes);
+}
+
+static void job_task(void *arg, unsigned t, unsigned nt)
+{
+    rtr_job *j = arg;
+    (void)t;
+    (void)nt;
+    for (;;) {
+        const uint32_t i = atomic_fetch_add_explicit(&j->next, 1, memory_order_relaxed);
+        if (i >= j->nitems)
+            return;
+        j->item(j, i);
+    }
+}
+
+/* Items 0 .. nitems - 1 of j, on the threads when there are several. */
+static void job_run(rtr_job *j, void (*item)(rtr_job *, uint32_t), uint32_t nitems)
+{
+    mp2_net *n = j->n;
+    j->item = item;
+    j->nitems = nitems;
+    atomic_init(&j->next, 0);
+    if (n->run && nitems > 1)
+        n->run(n->run_ctx, job_task, j);
+    else
+        job_task(j, 0, 1);
 }
 
 /* arbitrate, or the last result again when the pattern (the destination port of every active
@@ -554,20 +649,64 @@ static uint32_t *written_bytes(mp2_net *n, uint32_t pe, uint32_t word)
     return &t[h].bytes;
 }
 
+/* A store's writes of destination range i - arb (or the arbitration): the bytes won never
+ * overlap, so their order changes nothing; within a range unit by unit of memory (PE order
+ * within one), walking each unit's slab in one direction to keep the host's address
+ * translation and caches close to the last write, with the word written AHEAD senders on
+ * prefetched (the stores miss the caches).  The high-water mark is one past the highest
+ * byte written. */
+static void store_item(rtr_job *j, uint32_t i)
+{
+    if (j->arb && i == 0) {
+        memo_arbitrate(j->n);
+        return;
+    }
+    enum { AHEAD = 24 };
+    const uint32_t r = i - (uint32_t)j->arb, end = j->seg[r + 1], imm = j->imm;
+    const unsigned width = j->width;
+    const uint32_t full = (1u << width) - 1;
+    const mp2_pe *pe = j->pe;
+    const uint32_t *order = j->order, *dest = j->tgt, *addr = j->addr, *val = j->val;
+    uint32_t *hw = pe->hw;
+    for (uint32_t k = j->seg[r]; k < end; k++) {
+        if (k + AHEAD < end) {
+            const uint32_t q = order[k + AHEAD];
+            __builtin_prefetch(pe_byte(pe, dest[q], addr[q] + imm), 1);
+        }
+        const uint32_t p = order[k], t = dest[p], a = addr[p] + imm, w = j->won[p];
+        if (w == full && width == 4 && !pe_straddles(a, 4)) {
+            memcpy(pe_byte(pe, t, a), &val[p], 4);
+            if (hw[t] < a + 4)
+                hw[t] = a + 4;
+            continue;
+        }
+        uint8_t bytes[4];
+        memcpy(bytes, &val[p], sizeof bytes);
+        uint32_t top = 0;
+        for (unsigned c = 0; c < width; c++)
+            if (w & (1u << c)) {
+                *pe_byte(pe, t, a + c) = bytes[c];
+                top = a + c + 1;
+            }
+        if (hw[t] < top)
+            hw[t] = top;
+    }
+}
+
 int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
               const uint32_t *dest, const uint32_t *addr, uint32_t imm, const uint32_t *val,
               const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
               mp2_netstats *st)
 {
     const mp2_machine *m = n->m;
-    const uint32_t pes = m->pes, pmem_bytes = pe->pmem_bytes;
-    uint32_t *hw = pe->hw;
+    const uint32_t pes = m->pes, pmem_bytes = pe->pmem_bytes, R = job_ranges(n);
     struct rtr_arb *arb = arb_get(n, pes / (m->cluster_x * m->cluster_y));
     MP2_ASSERT(width >= 1 && width <= 4);
-    if (arb->ucap < pe->units) {
+    /* ucnt: per unit u and destination range r, at u * R + r */
+    if (arb->ucap < (uint64_t)pe->units * R) {
         free(arb->ucnt);
-        arb->ucnt = mp2_calloc(pe->units, sizeof *arb->ucnt);
-        arb->ucap = pe->units;
+        arb->ucnt = mp2_calloc((size_t)pe->units * R, sizeof *arb->ucnt);
+        arb->ucap = pe->units * R;
     }
     if (++arb->tepoch == 0) {
         memset(arb->tmark, 0, (size_t)pes * sizeof *arb->tmark);
@@ -582,9 +721,9 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     /* One pass over the PEs: check every active request (target PE in range, [addr + imm,
      * + width) inside memory; the first bad PE faults), materialise the units written into,
      * count the senders per target (chaining each target's senders in PE order) and per unit
-     * of memory, and write the routing pattern over the memo's.  The columns may alias each
-     * other: the writes below go to memory, never to the register columns, so reading them
-     * as we go is safe. */
+     * of memory and destination range, and write the routing pattern over the memo's.  The
+     * columns may alias each other: the writes below go to memory, never to the register
+     * columns, so reading them as we go is safe. */
     uint32_t ns = 0, nm = 0, diff = 0, umin = UINT32_MAX, umax = 0;
     for (uint32_t p = 0; p < pes; p++) {
         uint32_t k = UINT32_MAX;
@@ -594,14 +733,15 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
             if (fault) {
                 *bad_pe = p;
                 *bad_kind = fault;
-                for (uint32_t u = umin; u <= umax && umin != UINT32_MAX; u++)
-                    ucnt[u] = 0;
+                if (umin != UINT32_MAX)
+                    memset(ucnt + (size_t)umin * R, 0,
+                           (size_t)(umax - umin + 1) * R * sizeof *ucnt);
                 route_forget(n);
                 return -1;
             }
             pe_materialise_access(pe, a, width);
             const uint32_t u = a >> MP2_UNIT_SHIFT;
-            ucnt[u]++;
+            ucnt[(size_t)u * R + range_of(pes, R, t)]++;
             umin = u < umin ? u : umin;
             umax = u > umax ? u : umax;
             if (tmark[t] != ep) {
@@ -663,77 +803,88 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
                 st->router_collisions++;
         }
     }
-    /* The writes, unit by unit of memory (PE order within one): the bytes won never overlap,
-     * so their order changes nothing, and walking each unit's slab in one direction keeps
-     * the host's address translation and caches close to the last write.  The high-water
-     * mark is one past the highest byte written. */
+    /* The senders by destination range, then unit (PE order within one): a counting sort. */
+    rtr_job j = {.n = n, .R = R, .pe = pe, .width = width, .tgt = dest, .addr = addr,
+                 .val = val, .order = order, .active = active, .won = won, .imm = imm};
     uint32_t pos = 0;
-    for (uint32_t u = umin; ns && u <= umax; u++) {
-        const uint32_t c = ucnt[u];
-        ucnt[u] = pos;
-        pos += c;
-    }
-    for (uint32_t i = 0; i < ns; i++) {
-        const uint32_t p = slist[i];
-        order[ucnt[(addr[p] + imm) >> MP2_UNIT_SHIFT]++] = p;
-    }
-    for (uint32_t u = umin; ns && u <= umax; u++)
-        ucnt[u] = 0;
-    for (uint32_t i = 0; i < ns; i++) {
-        const uint32_t p = order[i], t = dest[p], a = addr[p] + imm, w = won[p];
-        if (w == full && width == 4 && !pe_straddles(a, 4)) {
-            memcpy(pe_byte(pe, t, a), &val[p], 4);
-            if (hw[t] < a + 4)
-                hw[t] = a + 4;
-            continue;
+    for (uint32_t r = 0; r < R; r++) {
+        j.seg[r] = pos;
+        for (uint32_t u = umin; ns && u <= umax; u++) {
+            const uint32_t c = ucnt[(size_t)u * R + r];
+            ucnt[(size_t)u * R + r] = pos;
+            pos += c;
         }
-        uint8_t bytes[4];
-        memcpy(bytes, &val[p], sizeof bytes);
-        uint32_t top = 0;
-        for (unsigned c = 0; c < width; c++)
-            if (w & (1u << c)) {
-                *pe_byte(pe, t, a + c) = bytes[c];
-                top = a + c + 1;
-            }
-        if (hw[t] < top)
-            hw[t] = top;
     }
-    uint64_t rounds = route_memo(n, diff, st);
+    j.seg[R] = pos;
+    for (uint32_t i = 0; i < ns; i++) {
+        const uint32_t p = slist[i], u = (addr[p] + imm) >> MP2_UNIT_SHIFT;
+        order[ucnt[(size_t)u * R + range_of(pes, R, dest[p])]++] = p;
+    }
+    if (ns)
+        memset(ucnt + (size_t)umin * R, 0, (size_t)(umax - umin + 1) * R * sizeof *ucnt);
+    j.arb = memo_stale(n, diff);
+    job_run(&j, store_item, (uint32_t)j.arb + R);
+    uint64_t rounds = memo_rounds(n, st);
     *cycles = charge_bits(n, CLASS_RSEND, rounds, ns, rtr_store_bits(pmem_bytes), st);
     return 0;
 }
 
-int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
-             uint32_t *dst, const uint32_t *src, const uint32_t *addr, uint32_t imm,
-             const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
-             mp2_netstats *st)
+/* A load's checks of range r: every active request (the range's first bad PE is its fault),
+ * its PEs' keys of the pattern written over the memo's. */
+static void load_check(rtr_job *j, uint32_t r)
 {
-    const mp2_machine *m = n->m;
-    const uint32_t pes = m->pes, pmem_bytes = pe->pmem_bytes;
-    uint32_t *key = arb_get(n, pes / (m->cluster_x * m->cluster_y))->mkey;
-    /* Check every active request (the first bad PE faults) and write the routing pattern
-     * over the memo's; then the loads.  PE p reads src[p] and addr[p] before it writes dst[p]
-     * and no other PE's, so dst may be either column. */
-    uint32_t words = 0, diff = 0;
-    for (uint32_t p = 0; p < pes; p++) {
+    mp2_net *n = j->n;
+    const uint32_t pes = n->m->pes, pmem_bytes = j->pe->pmem_bytes, imm = j->imm;
+    const uint32_t p1 = range_lo(pes, j->R, r + 1);
+    const uint32_t *src = j->tgt, *addr = j->addr;
+    uint32_t *key = n->arb->mkey, words = 0, diff = 0;
+    j->fkind[r] = 0;
+    for (uint32_t p = range_lo(pes, j->R, r); p < p1; p++) {
         uint32_t k = UINT32_MAX;
-        if (active[p]) {
+        if (j->active[p]) {
             const uint32_t t = src[p], a = addr[p] + imm;
-            const int fault = request_fault(t, a, width, pes, pmem_bytes);
+            const int fault = request_fault(t, a, j->width, pes, pmem_bytes);
             if (fault) {
-                *bad_pe = p;
-                *bad_kind = fault;
-                route_forget(n);
-                return -1;
+                j->fpe[r] = p;
+                j->fkind[r] = fault;
+                break;
             }
             k = n->port[t];
             words++;
         }
         diff |= memo_put(key, p, k);
     }
-    /* one loop per width, so that each load is a single host load, not a call */
+    j->words[r] = words;
+    j->diff[r] = diff;
+}
+
+/* A load's range i - arb (or the arbitration).  PE p reads src[p] and addr[p] before it
+ * writes dst[p] and no other PE's, so dst may be either column; one loop per width, so that
+ * each load is a single host load, not a call, with the byte PE p + AHEAD of the range reads
+ * prefetched: the loads of different PEs are independent and miss the host caches (the
+ * checks made every active request's look-up safe). */
+static void load_item(rtr_job *j, uint32_t i)
+{
+    if (j->arb && i == 0) {
+        memo_arbitrate(j->n);
+        return;
+    }
+    enum { AHEAD = 24 };
+    const uint32_t r = i - (uint32_t)j->arb, pes = j->n->m->pes, imm = j->imm;
+    const uint32_t p0 = range_lo(pes, j->R, r), p1 = range_lo(pes, j->R, r + 1);
+    const mp2_pe *pe = j->pe;
+    const mp2_memunit *U = pe->unit;
+    const uint32_t *src = j->tgt, *addr = j->addr;
+    const uint8_t *active = j->active;
+    uint32_t *dst = j->dst;
 #define LOAD_LOOP(W)                                                                          \
-    for (uint32_t p = 0; p < pes; p++) {                                                      \
+    for (uint32_t p = p0; p < p1; p++) {                                                      \
+        if (p + AHEAD < p1 && active[p + AHEAD]) {                                            \
+            const uint32_t an = addr[p + AHEAD] + imm;                                        \
+            const mp2_memunit *un = &U[an >> MP2_UNIT_SHIFT];                                 \
+            __builtin_prefetch(un->base + (size_t)src[p + AHEAD] * un->stride +               \
+                               (an & (MP2_UNIT - 1)));                                        \
+        }                                                                                     \
         if (!active[p])                                                                       \
             continue;                                                                         \
         const uint32_t t = src[p], a = addr[p] + imm;                                         \
@@ -756,16 +907,43 @@ int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
             dst[p] = v;                                                                       \
         }                                                                                     \
     }
-    switch (width) {
+    switch (j->width) {
     case 1: LOAD_LOOP(1) break;
     case 2: LOAD_LOOP(2) break;
     case 3: LOAD_LOOP(3) break;
     default: LOAD_LOOP(4) break;
     }
 #undef LOAD_LOOP
-    uint64_t rounds = route_memo(n, diff, st);
+}
+
+int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
+             uint32_t *dst, const uint32_t *src, const uint32_t *addr, uint32_t imm,
+             const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
+             mp2_netstats *st)
+{
+    const mp2_machine *m = n->m;
+    const uint32_t R = job_ranges(n);
+    arb_get(n, m->pes / (m->cluster_x * m->cluster_y));
+    /* the checks (the first bad PE faults, writing nothing), then the loads */
+    rtr_job j = {.n = n, .R = R, .pe = pe, .width = width, .dst = dst, .tgt = src,
+                 .addr = addr, .active = active, .imm = imm};
+    job_run(&j, load_check, R);
+    uint32_t words = 0, diff = 0;
+    for (uint32_t r = 0; r < R; r++) {
+        if (j.fkind[r]) {
+            *bad_pe = j.fpe[r];
+            *bad_kind = j.fkind[r];
+            route_forget(n);
+            return -1;
+        }
+        words += j.words[r];
+        diff |= j.diff[r];
+    }
+    j.arb = memo_stale(n, diff);
+    job_run(&j, load_item, (uint32_t)j.arb + R);
+    uint64_t rounds = memo_rounds(n, st);
     /* the request carries the address out, the data comes back on the same circuit: the
      * loaded bytes only (8 bits for rldx8), the links being bit-serial at the port rate */
-    *cycles = charge_bits(n, CLASS_RFETCH, rounds, words, rtr_load_bits(width, pmem_bytes), st);
+    *cycles = charge_bits(n, CLASS_RFETCH, rounds, words, rtr_load_bits(width, pe->pmem_bytes), st);
     return 0;
 }

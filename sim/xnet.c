@@ -40,7 +40,16 @@ mp2_net *net_new(const mp2_machine *m)
     n->hslot = mp2_calloc(n->hsize, sizeof *n->hslot);
     n->fbuf = mp2_calloc(m->pes, sizeof *n->fbuf);
     n->fhave = mp2_calloc(m->pes, sizeof *n->fhave);
+    n->threads = 1;
     return n;
+}
+
+void net_set_workers(mp2_net *n, void (*run)(void *ctx, mp2_task_fn *fn, void *arg), void *ctx,
+                     unsigned threads)
+{
+    n->run = run;
+    n->run_ctx = ctx;
+    n->threads = run && threads > 1 ? threads : 1;
 }
 
 void net_free(mp2_net *n)

@@ -7,6 +7,7 @@
 #include <stdint.h>
 #include <cmocka.h>
 
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -600,11 +601,46 @@ static void reference_store(const mp2_machine *m, uint32_t bytes, unsigned width
  * some across a unit's end; sparse active sets; and the value column shared with the address
  * or the target column.  Every PE's memory, every high-water mark, the collisions, words,
  * rounds and conflicts must be the reference's. */
-static void test_store_matches_reference(void **state)
+/* net_set_workers' runner on real host threads: fn on new threads 1 .. nt-1 and on the
+ * calling thread as 0 (ctx: nt). */
+typedef struct trun {
+    mp2_task_fn *fn;
+    void *arg;
+    unsigned t, nt;
+} trun;
+
+static void *trun_main(void *p)
 {
-    (void)state;
+    trun *a = p;
+    a->fn(a->arg, a->t, a->nt);
+    return NULL;
+}
+
+static void thread_run(void *ctx, mp2_task_fn *fn, void *arg)
+{
+    enum { MAXT = 8 };
+    const unsigned nt = *(const unsigned *)ctx;
+    pthread_t tid[MAXT];
+    trun a[MAXT];
+    assert_true(nt >= 2 && nt <= MAXT);
+    for (unsigned t = 1; t < nt; t++) {
+        a[t] = (trun){fn, arg, t, nt};
+        assert_int_equal(pthread_create(&tid[t], NULL, trun_main, &a[t]), 0);
+    }
+    fn(arg, 0, nt);
+    for (unsigned t = 1; t < nt; t++)
+        pthread_join(tid[t], NULL);
+}
+
+/* Random stores (permutations, groups, hot targets, all to one; aligned, straddling and
+ * overlapping addresses; partial E-bits; aliased columns) give the reference's memory,
+ * high-water marks and counts; with `threads` host threads (1: none) as with none. */
+static void store_matches_reference(unsigned threads)
+{
     rig r;
     rig_init(&r, 32, 32);
+    if (threads > 1)
+        net_set_workers(r.n, thread_run, &threads, threads);
     const uint32_t P = r.m.pes, BYTES = 1024;
     r.m.pmem_bytes = BYTES;
     mp2_pe pe;
@@ -679,6 +715,88 @@ static void test_store_matches_reference(void **state)
     free(got);
     pe_free(&pe);
     rig_free(&r);
+}
+
+static void test_store_matches_reference(void **state)
+{
+    (void)state;
+    store_matches_reference(1);
+}
+
+static void test_store_threads(void **state)
+{
+    (void)state;
+    store_matches_reference(3);
+}
+
+/* Loads of 1, 2 and 4 bytes (straddling units too) under partial E-bits on three host
+ * threads: the same registers, rounds and conflicts as without threads, and a fault at a
+ * high PE reported at the lowest bad PE, the destination register untouched. */
+static void test_load_threads(void **state)
+{
+    (void)state;
+    rig a, b;
+    mp2_pe pa, pb;
+    const uint32_t BYTES = 512;
+    unsigned threads = 3;
+    rig_with_pe(&a, &pa, 0);
+    rig_with_pe(&b, &pb, 0);
+    net_set_workers(b.n, thread_run, &threads, threads);
+    const uint32_t P = a.m.pes;
+    uint32_t *addr = mp2_calloc(P, 4), *untouched = mp2_calloc(P, 4), x = 99;
+    memset(untouched, 0x5a, P * 4);
+    pe_materialise_bytes(&pa, 0, BYTES);
+    pe_materialise_bytes(&pb, 0, BYTES);
+    for (uint32_t p = 0; p < P; p++)
+        for (uint32_t k = 0; k < BYTES; k++) {
+            const uint8_t v = (uint8_t)test_rand(&x);
+            *pe_byte(&pa, p, k) = v;
+            *pe_byte(&pb, p, k) = v;
+        }
+    for (int step = 0; step < 12; step++) {
+        static const unsigned widths[3] = {1, 2, 4};
+        const unsigned width = widths[step % 3];
+        for (uint32_t p = 0; p < P; p++) {
+            const uint32_t v = test_rand(&x);
+            a.dest[p] = step % 2 ? v % P : (p * 37 + 11) % P;
+            addr[p] = step % 4 == 1 ? 62 + v % 3 : (v >> 8) % (BYTES - 4);
+            a.act[p] = b.act[p] = (uint8_t)(step % 3 == 2 ? v % 3 != 0 : 1);
+        }
+        const int fault = step == 11; /* two bad PEs in different ranges */
+        if (fault) {
+            a.dest[P - 5] = P + 1;
+            addr[P / 2 + 3] = 1u << 20; /* past PE memory */
+            a.act[P - 5] = b.act[P - 5] = a.act[P / 2 + 3] = b.act[P / 2 + 3] = 1;
+        }
+        uint64_t ca = 0, cb = 0;
+        uint32_t bada = 0, badb = 0;
+        int ka = 0, kb = 0;
+        mp2_netstats sa = {0}, sb = {0};
+        memset(a.out, 0x5a, P * 4);
+        memset(b.out, 0x5a, P * 4);
+        const int ra = rtr_load(a.n, &pa, width, a.out, a.dest, addr, 0, a.act, &ca, &bada, &ka, &sa);
+        const int rb = rtr_load(b.n, &pb, width, b.out, a.dest, addr, 0, b.act, &cb, &badb, &kb, &sb);
+        assert_int_equal(ra, fault ? -1 : 0);
+        assert_int_equal(rb, ra);
+        assert_memory_equal(a.out, b.out, P * 4);
+        assert_memory_equal(&sa, &sb, sizeof sa);
+        if (fault) {
+            assert_int_equal(bada, P / 2 + 3);
+            assert_int_equal(badb, bada);
+            assert_int_equal(ka, 2);
+            assert_int_equal(kb, 2);
+            assert_memory_equal(b.out, untouched, P * 4);
+        } else {
+            assert_int_equal(cb, ca);
+            assert_true(sa.router_rounds > 0);
+        }
+    }
+    free(addr);
+    free(untouched);
+    pe_free(&pa);
+    pe_free(&pb);
+    rig_free(&a);
+    rig_free(&b);
 }
 
 /* A load or fetch into the column it reads its targets or addresses from, and a send into
@@ -833,6 +951,8 @@ int main(void)
         cmocka_unit_test(test_store_groups),
         cmocka_unit_test(test_arbitration_cluster_shapes),
         cmocka_unit_test(test_store_matches_reference),
+        cmocka_unit_test(test_store_threads),
+        cmocka_unit_test(test_load_threads),
         cmocka_unit_test(test_aliased_columns),
         cmocka_unit_test(test_fault_forgets_pattern),
     };

@@ -32,6 +32,14 @@ typedef struct mp2_net mp2_net;
 mp2_net *net_new(const mp2_machine *m);
 void net_free(mp2_net *n);
 
+/* Host threads the networks may use: run(ctx, fn, arg) calls fn(arg, t, nt) on threads
+ * t = 0 .. nt-1 at once (nt = threads) and returns when all have returned.  Without it (run
+ * NULL, as net_new leaves it) everything runs on the calling thread; the results are the same
+ * byte for byte. */
+typedef void mp2_task_fn(void *arg, unsigned t, unsigned nt);
+void net_set_workers(mp2_net *n, void (*run)(void *ctx, mp2_task_fn *fn, void *arg), void *ctx,
+                     unsigned threads);
+
 /* X-net distances a program may use (checked before a run): 0..65535 steps, wrapping round
  * the torus as often as they need; every step is paid (xnet.hop).  Negative distances are
  * errors: the opposite direction goes the other way. */
