@@ -22,7 +22,6 @@
 #include "engine.h"
 
 #include <pthread.h>
-#include <sched.h>
 #include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
@@ -65,7 +64,9 @@ struct mp2_engine {
     unsigned nworkers;
     pthread_mutex_t mu;
     pthread_cond_t go;
+    pthread_cond_t done;  /* the last worker of a job wakes a caller asleep in run_job */
     atomic_uint gen, pending;
+    atomic_int waiting;   /* the caller sleeps on done */
     unsigned sleepers;
     int quit;
     int flushing;
@@ -175,7 +176,11 @@ static void *worker(void *arg)
             return NULL;
         if (t < e->run_threads)
             e->job(e->job_arg, t, e->run_threads);
-        atomic_fetch_sub_explicit(&e->pending, 1, memory_order_acq_rel);
+        if (atomic_fetch_sub(&e->pending, 1) == 1 && atomic_load(&e->waiting)) {
+            pthread_mutex_lock(&e->mu);
+            pthread_cond_signal(&e->done);
+            pthread_mutex_unlock(&e->mu);
+        }
     }
 }
 
@@ -183,6 +188,7 @@ static void start_pool(struct mp2_engine *e)
 {
     pthread_mutex_init(&e->mu, NULL);
     pthread_cond_init(&e->go, NULL);
+    pthread_cond_init(&e->done, NULL);
     e->nworkers = e->threads - 1;
     e->tid = mp2_malloc(e->nworkers * sizeof *e->tid);
     for (unsigned i = 0; i < e->nworkers; i++) {
@@ -213,6 +219,7 @@ static void stop_pool(struct mp2_engine *e)
     e->nworkers = 0;
     e->quit = 0;
     pthread_cond_destroy(&e->go);
+    pthread_cond_destroy(&e->done);
     pthread_mutex_destroy(&e->mu);
 }
 
@@ -234,12 +241,21 @@ static void run_job(struct mp2_engine *e, mp2_task_fn *fn, void *arg)
         pthread_cond_broadcast(&e->go);
     pthread_mutex_unlock(&e->mu);
     fn(arg, 0, e->run_threads);
-    unsigned spins = 0;
-    while (atomic_load_explicit(&e->pending, memory_order_acquire) != 0)
-        if (++spins < SPIN)
-            cpu_relax();
-        else
-            sched_yield();
+    /* Wait for the workers: spin a little, then sleep.  Sleeping rather than yielding lets
+     * the host move a worker that waits for a busy core (another process) onto this one.
+     * The flag and the count are sequentially consistent, so either the last worker sees
+     * the flag or this thread sees the count at zero before it sleeps. */
+    for (unsigned spins = 0; spins < SPIN; spins++) {
+        if (atomic_load_explicit(&e->pending, memory_order_acquire) == 0)
+            return;
+        cpu_relax();
+    }
+    pthread_mutex_lock(&e->mu);
+    atomic_store(&e->waiting, 1);
+    while (atomic_load(&e->pending) != 0)
+        pthread_cond_wait(&e->done, &e->mu);
+    atomic_store(&e->waiting, 0);
+    pthread_mutex_unlock(&e->mu);
 }
 
 static void share_job(void *arg, unsigned t, unsigned nt)

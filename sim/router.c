@@ -421,16 +421,16 @@ static uint64_t route_memo(mp2_net *n, uint32_t changed, mp2_netstats *st)
 }
 
 /* ---- PE-memory operations on the host threads (net_set_workers) ----
- * An rldx/rstx operation's work is split into items that the threads claim one at a time,
- * in item order.  A load: first the checks of R ranges of the requesting PEs (each writes
- * its PEs' keys of the pattern and reports its first fault and its counts), then the
- * arbitration, when the pattern is new, as item 0, and the loads of the R ranges (each
- * writes only its own PEs' destination register).  A store: its checks and collisions run
- * on the calling thread (they materialise units and chain the senders of a target), then the
- * arbitration and the writes of R ranges of destination PEs (each writes only its own PEs'
- * memory and high-water marks).  No item reads what another writes, and what the items
- * report is combined in item order afterwards, so every byte and count is the serial one
- * for any number of threads.  The arbitration is serial by nature (the rounds of the whole
+ * An rldx/rstx operation first checks its requests on the calling thread (a load: R ranges
+ * of the requesting PEs in turn, each writing its PEs' keys of the pattern and noting its
+ * first fault and its counts; a store: one pass that also materialises units, chains the
+ * senders of each target and settles the collisions).  Then its work is split into items
+ * the threads claim one at a time: the arbitration, when the pattern is new, as item 0, and
+ * the data movement of R ranges: a load's of the requesting PEs (each item writes only its
+ * own PEs' destination register), a store's of the destination PEs (each writes only its own
+ * PEs' memory and high-water marks).  No item reads what another writes, and what the
+ * ranges report is combined in range order, so every byte and count is the serial one for
+ * any number of threads.  The arbitration is serial by nature (the rounds of the whole
  * pattern); as one item it overlaps the data movement instead of adding to it. */
 enum { RTR_RANGES_MAX = 64, RTR_RANGES_PER_THREAD = 8 };
 
@@ -439,7 +439,7 @@ typedef struct rtr_job {
     void (*item)(struct rtr_job *j, uint32_t i);
     uint32_t nitems;
     atomic_uint next;          /* the next item to claim */
-    uint32_t R;                /* ranges */
+    uint32_t R, shift;         /* ranges, of 2^shift PEs each (job_shift) */
     int arb;                   /* item 0 arbitrates; range r is item arb + r */
     const mp2_pe *pe;
     unsigned width;
@@ -453,22 +453,25 @@ typedef struct rtr_job {
     uint32_t seg[RTR_RANGES_MAX + 1]; /* store: range r's senders order[seg[r] .. seg[r + 1]) */
 } rtr_job;
 
-/* Ranges an operation is split into: one without threads. */
-static uint32_t job_ranges(const mp2_net *n)
+/* The ranges an operation is split into: PE t is in range t >> shift, 2^shift PEs each (the
+ * last may have fewer); one range without threads, else up to RTR_RANGES_PER_THREAD per
+ * thread.  *R: how many. */
+static uint32_t job_shift(const mp2_net *n, uint32_t *R)
 {
-    const uint64_t r = (uint64_t)n->threads * RTR_RANGES_PER_THREAD;
-    return n->threads <= 1 ? 1 : r < RTR_RANGES_MAX ? (uint32_t)r : RTR_RANGES_MAX;
+    const uint64_t pes = n->m->pes, per = (uint64_t)n->threads * RTR_RANGES_PER_THREAD;
+    const uint64_t want = n->threads <= 1 ? 1 : per < RTR_RANGES_MAX ? per : RTR_RANGES_MAX;
+    uint32_t shift = 0;
+    while (shift < 31 && (pes + (1ull << shift) - 1) >> shift > want)
+        shift++;
+    *R = (uint32_t)((pes + (1ull << shift) - 1) >> shift);
+    return shift;
 }
 
-/* First PE of range r of R over pes PEs; a store's target t is in range t R / pes. */
-static uint32_t range_lo(uint32_t pes, uint32_t R, uint32_t r)
+/* The first PE of range r (r = R: pes). */
+static uint32_t range_lo(const rtr_job *j, uint32_t r)
 {
-    return (uint32_t)((uint64_t)pes * r / R);
-}
-
-static uint32_t range_of(uint32_t pes, uint32_t R, uint32_t t)
-{
-    return (uint32_t)((uint64_t)t * R / pes);
+    const uint64_t lo = (uint64_t)r << j->shift, pes = j->n->m->pes;
+    return (uint32_t)(lo < pes ? lo : pes);
 }
 
 static void job_task(void *arg, unsigned t, unsigned nt)
@@ -669,10 +672,6 @@ static void store_item(rtr_job *j, uint32_t i)
     const uint32_t *order = j->order, *dest = j->tgt, *addr = j->addr, *val = j->val;
     uint32_t *hw = pe->hw;
     for (uint32_t k = j->seg[r]; k < end; k++) {
-        if (k + AHEAD < end) {
-            const uint32_t q = order[k + AHEAD];
-            __builtin_prefetch(pe_byte(pe, dest[q], addr[q] + imm), 1);
-        }
         const uint32_t p = order[k], t = dest[p], a = addr[p] + imm, w = j->won[p];
         if (w == full && width == 4 && !pe_straddles(a, 4)) {
             memcpy(pe_byte(pe, t, a), &val[p], 4);
@@ -699,7 +698,9 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
               mp2_netstats *st)
 {
     const mp2_machine *m = n->m;
-    const uint32_t pes = m->pes, pmem_bytes = pe->pmem_bytes, R = job_ranges(n);
+    const uint32_t pes = m->pes, pmem_bytes = pe->pmem_bytes;
+    uint32_t R;
+    const uint32_t shift = job_shift(n, &R);
     struct rtr_arb *arb = arb_get(n, pes / (m->cluster_x * m->cluster_y));
     MP2_ASSERT(width >= 1 && width <= 4);
     /* ucnt: per unit u and destination range r, at u * R + r */
@@ -741,7 +742,7 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
             }
             pe_materialise_access(pe, a, width);
             const uint32_t u = a >> MP2_UNIT_SHIFT;
-            ucnt[(size_t)u * R + range_of(pes, R, t)]++;
+            ucnt[(size_t)u * R + (t >> shift)]++;
             umin = u < umin ? u : umin;
             umax = u > umax ? u : umax;
             if (tmark[t] != ep) {
@@ -804,7 +805,7 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
         }
     }
     /* The senders by destination range, then unit (PE order within one): a counting sort. */
-    rtr_job j = {.n = n, .R = R, .pe = pe, .width = width, .tgt = dest, .addr = addr,
+    rtr_job j = {.n = n, .R = R, .shift = shift, .pe = pe, .width = width, .tgt = dest, .addr = addr,
                  .val = val, .order = order, .active = active, .won = won, .imm = imm};
     uint32_t pos = 0;
     for (uint32_t r = 0; r < R; r++) {
@@ -818,7 +819,7 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     j.seg[R] = pos;
     for (uint32_t i = 0; i < ns; i++) {
         const uint32_t p = slist[i], u = (addr[p] + imm) >> MP2_UNIT_SHIFT;
-        order[ucnt[(size_t)u * R + range_of(pes, R, dest[p])]++] = p;
+        order[ucnt[(size_t)u * R + (dest[p] >> shift)]++] = p;
     }
     if (ns)
         memset(ucnt + (size_t)umin * R, 0, (size_t)(umax - umin + 1) * R * sizeof *ucnt);
@@ -835,11 +836,11 @@ static void load_check(rtr_job *j, uint32_t r)
 {
     mp2_net *n = j->n;
     const uint32_t pes = n->m->pes, pmem_bytes = j->pe->pmem_bytes, imm = j->imm;
-    const uint32_t p1 = range_lo(pes, j->R, r + 1);
+    const uint32_t p1 = range_lo(j, r + 1);
     const uint32_t *src = j->tgt, *addr = j->addr;
     uint32_t *key = n->arb->mkey, words = 0, diff = 0;
     j->fkind[r] = 0;
-    for (uint32_t p = range_lo(pes, j->R, r); p < p1; p++) {
+    for (uint32_t p = range_lo(j, r); p < p1; p++) {
         uint32_t k = UINT32_MAX;
         if (j->active[p]) {
             const uint32_t t = src[p], a = addr[p] + imm;
@@ -870,8 +871,8 @@ static void load_item(rtr_job *j, uint32_t i)
         return;
     }
     enum { AHEAD = 24 };
-    const uint32_t r = i - (uint32_t)j->arb, pes = j->n->m->pes, imm = j->imm;
-    const uint32_t p0 = range_lo(pes, j->R, r), p1 = range_lo(pes, j->R, r + 1);
+    const uint32_t r = i - (uint32_t)j->arb, imm = j->imm;
+    const uint32_t p0 = range_lo(j, r), p1 = range_lo(j, r + 1);
     const mp2_pe *pe = j->pe;
     const mp2_memunit *U = pe->unit;
     const uint32_t *src = j->tgt, *addr = j->addr;
@@ -922,12 +923,14 @@ int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
              mp2_netstats *st)
 {
     const mp2_machine *m = n->m;
-    const uint32_t R = job_ranges(n);
+    uint32_t R;
+    const uint32_t shift = job_shift(n, &R);
     arb_get(n, m->pes / (m->cluster_x * m->cluster_y));
     /* the checks (the first bad PE faults, writing nothing), then the loads */
-    rtr_job j = {.n = n, .R = R, .pe = pe, .width = width, .dst = dst, .tgt = src,
+    rtr_job j = {.n = n, .R = R, .shift = shift, .pe = pe, .width = width, .dst = dst, .tgt = src,
                  .addr = addr, .active = active, .imm = imm};
-    job_run(&j, load_check, R);
+    for (uint32_t r = 0; r < R; r++)
+        load_check(&j, r);
     uint32_t words = 0, diff = 0;
     for (uint32_t r = 0; r < R; r++) {
         if (j.fkind[r]) {
