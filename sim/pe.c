@@ -305,8 +305,14 @@ static inline __attribute__((always_inline)) void blend(uint32_t *restrict dst, 
                          const uint32_t *restrict m, int all)
 {
     if (all) {
-        for (uint32_t i = 0; i < CHUNK; i++)
-            dst[i] = t[i];
+        /* straight-line vector moves: the compiler turns a copy loop into a memcpy call,
+         * which costs more than the copy of 256 bytes */
+        typedef uint32_t vec8 __attribute__((vector_size(32), aligned(4), may_alias));
+        _Static_assert(CHUNK == 64, "blend copies 8 x 8 words");
+        vec8 *d8 = (vec8 *)dst;
+        const vec8 *t8 = (const vec8 *)t;
+        d8[0] = t8[0], d8[1] = t8[1], d8[2] = t8[2], d8[3] = t8[3];
+        d8[4] = t8[4], d8[5] = t8[5], d8[6] = t8[6], d8[7] = t8[7];
         return;
     }
     for (uint32_t i = 0; i < CHUNK; i++) {
