@@ -28,6 +28,12 @@
  * Per destination port d, the distinct source ports with pending requests to d, in port
  * order, are entries [dstart[d], dstart[d+1]) with a pending count each; dead entries are
  * skipped through a "next alive entry" forest (path halving). */
+/* A store's senders to one target PE, counted in epoch mark (one place, one cache line). */
+struct rtr_target {
+    uint32_t mark, cnt;         /* the epoch it was counted in; its senders then */
+    uint32_t first, last;       /* its first and last sender (PE order) */
+};
+
 struct rtr_arb {
     uint32_t *qcur, *qend;      /* per source port: oldest pending request, end of its queue */
     uint32_t *rentry;           /* per request: its (destination, source) entry */
@@ -37,9 +43,7 @@ struct rtr_arb {
     uint32_t *dlist;            /* destination ports that still have pending requests */
     uint64_t *heap;             /* (source port << 32 | destination port), min first */
     uint32_t *cand;             /* the free destinations of the port being served */
-    uint32_t *tmark, *tcnt;     /* store: per target PE, the epoch it was counted in and its
-                                   senders in this operation */
-    uint32_t *tfirst, *tlast;   /* store: per target, its first and last sender (PE order) */
+    struct rtr_target *tgt;     /* store: per target PE, its senders in this operation */
     uint32_t *snext;            /* store: per sender, the next one to the same target */
     uint32_t *slist;            /* store: the active senders, ascending */
     uint32_t *mlist;            /* store: the targets with more than one sender */
@@ -75,10 +79,7 @@ void rtr_free_scratch(mp2_net *n)
     free(a->dlist);
     free(a->heap);
     free(a->cand);
-    free(a->tmark);
-    free(a->tcnt);
-    free(a->tfirst);
-    free(a->tlast);
+    free(a->tgt);
     free(a->snext);
     free(a->slist);
     free(a->mlist);
@@ -110,10 +111,7 @@ static struct rtr_arb *arb_get(mp2_net *n, uint32_t nports)
     a->dlist = mp2_calloc(nports, sizeof *a->dlist);
     a->heap = mp2_calloc(nports, sizeof *a->heap);
     a->cand = mp2_calloc(nports, sizeof *a->cand);
-    a->tmark = mp2_calloc(pes, sizeof *a->tmark);
-    a->tcnt = mp2_calloc(pes, sizeof *a->tcnt);
-    a->tfirst = mp2_calloc(pes, sizeof *a->tfirst);
-    a->tlast = mp2_calloc(pes, sizeof *a->tlast);
+    a->tgt = mp2_calloc(pes, sizeof *a->tgt);
     a->snext = mp2_calloc(pes, sizeof *a->snext);
     a->slist = mp2_calloc(pes, sizeof *a->slist);
     a->mlist = mp2_calloc(pes, sizeof *a->mlist);
@@ -710,13 +708,14 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
         arb->ucap = pe->units * R;
     }
     if (++arb->tepoch == 0) {
-        memset(arb->tmark, 0, (size_t)pes * sizeof *arb->tmark);
+        for (uint32_t t = 0; t < pes; t++)
+            arb->tgt[t].mark = 0;
         arb->tepoch = 1;
     }
     const uint32_t ep = arb->tepoch;
     const uint8_t full = (uint8_t)((1u << width) - 1); /* bit b: byte a + b */
-    uint32_t *tmark = arb->tmark, *tcnt = arb->tcnt, *tfirst = arb->tfirst;
-    uint32_t *tlast = arb->tlast, *snext = arb->snext, *slist = arb->slist;
+    struct rtr_target *tg = arb->tgt;
+    uint32_t *snext = arb->snext, *slist = arb->slist;
     uint32_t *mlist = arb->mlist, *order = arb->order, *ucnt = arb->ucnt, *key = arb->mkey;
     uint8_t *won = arb->won;
     /* One pass over the PEs: check every active request (target PE in range, [addr + imm,
@@ -745,16 +744,17 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
             ucnt[(size_t)u * R + (t >> shift)]++;
             umin = u < umin ? u : umin;
             umax = u > umax ? u : umax;
-            if (tmark[t] != ep) {
-                tmark[t] = ep;
-                tcnt[t] = 1;
-                tfirst[t] = p;
+            struct rtr_target *g = &tg[t];
+            if (g->mark != ep) {
+                g->mark = ep;
+                g->cnt = 1;
+                g->first = p;
             } else {
-                if (++tcnt[t] == 2)
+                if (++g->cnt == 2)
                     mlist[nm++] = t;
-                snext[tlast[t]] = p;
+                snext[g->last] = p;
             }
-            tlast[t] = p;
+            g->last = p;
             won[p] = full;
             slist[ns++] = p;
             k = n->port[t];
@@ -774,9 +774,9 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
         n->hepoch = 1;
     }
     for (uint32_t g = 0; g < nm; g++) {
-        const uint32_t t = mlist[g], k = tcnt[t];
+        const uint32_t t = mlist[g], k = tg[t].cnt;
         uint32_t grp[16];
-        for (uint32_t j = 0, q = tfirst[t]; j < k; j++, q = snext[q]) {
+        for (uint32_t j = 0, q = tg[t].first; j < k; j++, q = snext[q]) {
             const uint32_t a = addr[q] + imm;
             unsigned w = full;
             if (k <= 16) {
