@@ -67,6 +67,10 @@ struct mp2_engine {
     pthread_cond_t done;  /* the last worker of a job wakes a caller asleep in run_job */
     atomic_uint gen, pending;
     atomic_int waiting;   /* the caller sleeps on done */
+    /* The current job's door: its generation (high 32 bits), DOOR_STATIC when every worker
+     * takes part (its share is fixed), else the workers that came in (DOOR_COUNT), and
+     * DOOR_CLOSED once the caller has finished it (a worker that comes later does nothing) */
+    atomic_ullong door;
     unsigned sleepers;
     int quit;
     int flushing;
@@ -86,6 +90,10 @@ struct mp2_engine {
 };
 
 enum { U_NONE, U_VALID, U_LAZY };
+
+#define DOOR_STATIC (1ull << 31)
+#define DOOR_CLOSED (1ull << 30)
+#define DOOR_COUNT (DOOR_CLOSED - 1)
 
 typedef struct worker_arg {
     struct mp2_engine *e;
@@ -174,9 +182,20 @@ static void *worker(void *arg)
         seen = g;
         if (e->quit)
             return NULL;
+        unsigned long long d = atomic_load(&e->door);
+        if ((uint32_t)(d >> 32) != g)
+            continue; /* a later job is posted (g was optional and is over): take that one */
+        if (!(d & DOOR_STATIC)) {
+            int in = 0; /* come in unless the caller has finished the job, or a later one */
+            while ((uint32_t)(d >> 32) == g && !(d & DOOR_CLOSED) && !in)
+                in = atomic_compare_exchange_weak(&e->door, &d, d + 1);
+            if (!in)
+                continue;
+        }
         if (t < e->run_threads)
             e->job(e->job_arg, t, e->run_threads);
-        if (atomic_fetch_sub(&e->pending, 1) == 1 && atomic_load(&e->waiting)) {
+        atomic_fetch_sub(&e->pending, 1);
+        if (atomic_load(&e->waiting)) {
             pthread_mutex_lock(&e->mu);
             pthread_cond_signal(&e->done);
             pthread_mutex_unlock(&e->mu);
@@ -224,8 +243,11 @@ static void stop_pool(struct mp2_engine *e)
 }
 
 /* fn(arg, t, run_threads) on threads t = 0 .. run_threads - 1 (the calling thread is 0);
- * returns when every one has finished. */
-static void run_job(struct mp2_engine *e, mp2_task_fn *fn, void *arg)
+ * returns when every one has finished.  An optional job (one whose fn shares its work out
+ * as it goes, so that any thread may do all of it) does not wait for workers that have not
+ * come in by the time the calling thread is done: on a host whose other cores are busy
+ * with other processes a worker may wait long for a core. */
+static void run_job(struct mp2_engine *e, mp2_task_fn *fn, void *arg, int optional)
 {
     if (e->run_threads <= 1 || e->nworkers == 0) {
         e->run_threads = 1;
@@ -234,25 +256,32 @@ static void run_job(struct mp2_engine *e, mp2_task_fn *fn, void *arg)
     }
     e->job = fn;
     e->job_arg = arg;
-    atomic_store_explicit(&e->pending, e->nworkers, memory_order_relaxed);
+    const unsigned g = atomic_load(&e->gen) + 1; /* only this thread writes gen */
+    atomic_store(&e->door, (unsigned long long)g << 32 | (optional ? 0 : DOOR_STATIC));
+    atomic_store(&e->pending, optional ? 0 : e->nworkers);
     pthread_mutex_lock(&e->mu);
-    atomic_fetch_add_explicit(&e->gen, 1, memory_order_release);
+    atomic_store(&e->gen, g);
     if (e->sleepers)
         pthread_cond_broadcast(&e->go);
     pthread_mutex_unlock(&e->mu);
     fn(arg, 0, e->run_threads);
+    /* the workers to wait for count pending down to 0 (static), or to minus those that came
+     * in before the door closed */
+    unsigned target = 0;
+    if (optional)
+        target = 0u - (unsigned)(atomic_fetch_or(&e->door, DOOR_CLOSED) & DOOR_COUNT);
     /* Wait for the workers: spin a little, then sleep.  Sleeping rather than yielding lets
      * the host move a worker that waits for a busy core (another process) onto this one.
      * The flag and the count are sequentially consistent, so either the last worker sees
-     * the flag or this thread sees the count at zero before it sleeps. */
+     * the flag or this thread sees the count at its target before it sleeps. */
     for (unsigned spins = 0; spins < SPIN; spins++) {
-        if (atomic_load_explicit(&e->pending, memory_order_acquire) == 0)
+        if (atomic_load_explicit(&e->pending, memory_order_acquire) == target)
             return;
         cpu_relax();
     }
     pthread_mutex_lock(&e->mu);
     atomic_store(&e->waiting, 1);
-    while (atomic_load(&e->pending) != 0)
+    while (atomic_load(&e->pending) != target)
         pthread_cond_wait(&e->done, &e->mu);
     atomic_store(&e->waiting, 0);
     pthread_mutex_unlock(&e->mu);
@@ -267,7 +296,7 @@ static void share_job(void *arg, unsigned t, unsigned nt)
 /* One pass over every range still running, on all threads. */
 static void pass(struct mp2_engine *e)
 {
-    run_job(e, share_job, e);
+    run_job(e, share_job, e, 0);
 }
 
 /* The pool as the networks use it (net_set_workers): every thread of the pool. */
@@ -275,7 +304,7 @@ static void net_job(void *ctx, mp2_task_fn *fn, void *arg)
 {
     struct mp2_engine *e = ctx;
     e->run_threads = e->threads;
-    run_job(e, fn, arg);
+    run_job(e, fn, arg, 1);
 }
 
 static void layout(struct mp2_engine *e)
