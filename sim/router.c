@@ -419,16 +419,14 @@ static uint64_t route_memo(mp2_net *n, uint32_t changed, mp2_netstats *st)
 }
 
 /* ---- PE-memory operations on the host threads (net_set_workers) ----
- * An rldx/rstx operation first checks its requests on the calling thread (a load: R ranges
- * of the requesting PEs in turn, each writing its PEs' keys of the pattern and noting its
- * first fault and its counts; a store: one pass that also materialises units, chains the
+ * An rldx/rstx operation first checks its requests on the calling thread, one pass that
+ * writes every PE's key of the pattern (a store's also materialises units, chains the
  * senders of each target and settles the collisions).  Then its work is split into items
  * the threads claim one at a time: the arbitration, when the pattern is new, as item 0, and
  * the data movement of R ranges: a load's of the requesting PEs (each item writes only its
  * own PEs' destination register), a store's of the destination PEs (each writes only its own
- * PEs' memory and high-water marks).  No item reads what another writes, and what the
- * ranges report is combined in range order, so every byte and count is the serial one for
- * any number of threads.  The arbitration is serial by nature (the rounds of the whole
+ * PEs' memory and high-water marks).  No item reads what another writes, so every byte and
+ * count is the serial one for any number of threads.  The arbitration is serial by nature (the rounds of the whole
  * pattern); as one item it overlaps the data movement instead of adding to it. */
 enum { RTR_RANGES_MAX = 64, RTR_RANGES_PER_THREAD = 8 };
 
@@ -445,9 +443,6 @@ typedef struct rtr_job {
     const uint32_t *tgt, *addr, *val, *order; /* store: val; the senders by (range, unit) */
     const uint8_t *active, *won;
     uint32_t imm;
-    uint32_t fpe[RTR_RANGES_MAX];  /* load check: per range, the first bad PE */
-    int fkind[RTR_RANGES_MAX];     /* its fault (0: none) */
-    uint32_t words[RTR_RANGES_MAX], diff[RTR_RANGES_MAX]; /* active PEs, key bits changed */
     uint32_t seg[RTR_RANGES_MAX + 1]; /* store: range r's senders order[seg[r] .. seg[r + 1]) */
 } rtr_job;
 
@@ -653,16 +648,14 @@ static uint32_t *written_bytes(mp2_net *n, uint32_t pe, uint32_t word)
 /* A store's writes of destination range i - arb (or the arbitration): the bytes won never
  * overlap, so their order changes nothing; within a range unit by unit of memory (PE order
  * within one), walking each unit's slab in one direction to keep the host's address
- * translation and caches close to the last write, with the word written AHEAD senders on
- * prefetched (the stores miss the caches).  The high-water mark is one past the highest
- * byte written. */
+ * translation and caches close to the last write (a prefetch of the targets was measured to
+ * cost more than it saved).  The high-water mark is one past the highest byte written. */
 static void store_item(rtr_job *j, uint32_t i)
 {
     if (j->arb && i == 0) {
         memo_arbitrate(j->n);
         return;
     }
-    enum { AHEAD = 24 };
     const uint32_t r = i - (uint32_t)j->arb, end = j->seg[r + 1], imm = j->imm;
     const unsigned width = j->width;
     const uint32_t full = (1u << width) - 1;
@@ -830,35 +823,6 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     return 0;
 }
 
-/* A load's checks of range r: every active request (the range's first bad PE is its fault),
- * its PEs' keys of the pattern written over the memo's. */
-static void load_check(rtr_job *j, uint32_t r)
-{
-    mp2_net *n = j->n;
-    const uint32_t pes = n->m->pes, pmem_bytes = j->pe->pmem_bytes, imm = j->imm;
-    const uint32_t p1 = range_lo(j, r + 1);
-    const uint32_t *src = j->tgt, *addr = j->addr;
-    uint32_t *key = n->arb->mkey, words = 0, diff = 0;
-    j->fkind[r] = 0;
-    for (uint32_t p = range_lo(j, r); p < p1; p++) {
-        uint32_t k = UINT32_MAX;
-        if (j->active[p]) {
-            const uint32_t t = src[p], a = addr[p] + imm;
-            const int fault = request_fault(t, a, j->width, pes, pmem_bytes);
-            if (fault) {
-                j->fpe[r] = p;
-                j->fkind[r] = fault;
-                break;
-            }
-            k = n->port[t];
-            words++;
-        }
-        diff |= memo_put(key, p, k);
-    }
-    j->words[r] = words;
-    j->diff[r] = diff;
-}
-
 /* A load's range i - arb (or the arbitration).  PE p reads src[p] and addr[p] before it
  * writes dst[p] and no other PE's, so dst may be either column; one loop per width, so that
  * each load is a single host load, not a call, with the byte PE p + AHEAD of the range reads
@@ -926,27 +890,33 @@ int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
     uint32_t R;
     const uint32_t shift = job_shift(n, &R);
     arb_get(n, m->pes / (m->cluster_x * m->cluster_y));
-    /* the checks (the first bad PE faults, writing nothing), then the loads */
+    /* the checks on this thread (every active request; the first bad PE faults, writing
+     * nothing), each PE's key of the pattern written over the memo's; then the loads */
+    const uint32_t pes = m->pes, pmem_bytes = pe->pmem_bytes;
+    uint32_t *key = n->arb->mkey, words = 0, diff = 0;
+    for (uint32_t p = 0; p < pes; p++) {
+        uint32_t k = UINT32_MAX;
+        if (active[p]) {
+            const uint32_t t = src[p], a = addr[p] + imm;
+            const int fault = request_fault(t, a, width, pes, pmem_bytes);
+            if (fault) {
+                *bad_pe = p;
+                *bad_kind = fault;
+                route_forget(n);
+                return -1;
+            }
+            k = n->port[t];
+            words++;
+        }
+        diff |= memo_put(key, p, k);
+    }
     rtr_job j = {.n = n, .R = R, .shift = shift, .pe = pe, .width = width, .dst = dst, .tgt = src,
                  .addr = addr, .active = active, .imm = imm};
-    for (uint32_t r = 0; r < R; r++)
-        load_check(&j, r);
-    uint32_t words = 0, diff = 0;
-    for (uint32_t r = 0; r < R; r++) {
-        if (j.fkind[r]) {
-            *bad_pe = j.fpe[r];
-            *bad_kind = j.fkind[r];
-            route_forget(n);
-            return -1;
-        }
-        words += j.words[r];
-        diff |= j.diff[r];
-    }
     j.arb = memo_stale(n, diff);
     job_run(&j, load_item, (uint32_t)j.arb + R);
     uint64_t rounds = memo_rounds(n, st);
     /* the request carries the address out, the data comes back on the same circuit: the
      * loaded bytes only (8 bits for rldx8), the links being bit-serial at the port rate */
-    *cycles = charge_bits(n, CLASS_RFETCH, rounds, words, rtr_load_bits(width, pe->pmem_bytes), st);
+    *cycles = charge_bits(n, CLASS_RFETCH, rounds, words, rtr_load_bits(width, pmem_bytes), st);
     return 0;
 }
