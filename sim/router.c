@@ -34,6 +34,15 @@ struct rtr_target {
     uint32_t first, last;       /* its first and last sender (PE order) */
 };
 
+enum { RTR_PATTERNS = 8 };
+
+/* A source port with pending requests in the arbitration's first part: the pending ones
+ * (bit i its i-th request), the port, its first request's index in the queue. */
+struct rtr_live {
+    uint64_t pm;
+    uint32_t q, h;
+};
+
 struct rtr_arb {
     uint32_t *qcur, *qend;      /* per source port: oldest pending request, end of its queue */
     uint32_t *rentry;           /* per request: its (destination, source) entry */
@@ -52,14 +61,23 @@ struct rtr_arb {
     uint32_t *ucnt;             /* store: per (unit, destination range), zero between ops */
     uint32_t ucap;              /* units ucnt has room for */
     uint32_t tepoch;
-    uint32_t *live;             /* source ports with pending requests, ascending */
+    struct rtr_live *lv;        /* first part: the source ports with pending requests */
     uint64_t *pmask;            /* per source port: its pending requests, bit i the i-th */
+    uint8_t *taken;             /* first part: per destination port, claimed this round */
     /* The last routing's pattern and result: the rounds depend only on which source PE
      * sends to which destination port, so a repeated pattern (two values sent along the same
      * targets under the same E-bits) is not arbitrated again. */
     uint32_t *mkey;             /* per PE: the destination port, or UINT32_MAX when inactive */
     uint64_t mrounds, mconflicts;
     int mvalid;
+    /* The last RTR_PATTERNS patterns arbitrated, whatever came between: a pattern often comes
+     * back a few operations later (the trilinear corners of one sample that lie in the same
+     * blocks as another's, the same stage of the next step). */
+    struct rtr_pattern {
+        uint32_t *key;          /* a copy of mkey (NULL: slot unused) */
+        uint64_t hash, rounds, conflicts;
+    } pat[RTR_PATTERNS];
+    uint32_t pnext;             /* the slot the next new pattern replaces */
 };
 
 void rtr_free_scratch(mp2_net *n)
@@ -86,9 +104,12 @@ void rtr_free_scratch(mp2_net *n)
     free(a->order);
     free(a->won);
     free(a->ucnt);
-    free(a->live);
+    free(a->lv);
     free(a->pmask);
+    free(a->taken);
     free(a->mkey);
+    for (unsigned i = 0; i < RTR_PATTERNS; i++)
+        free(a->pat[i].key);
     free(a);
     n->arb = NULL;
 }
@@ -117,8 +138,9 @@ static struct rtr_arb *arb_get(mp2_net *n, uint32_t nports)
     a->mlist = mp2_calloc(pes, sizeof *a->mlist);
     a->order = mp2_calloc(pes, sizeof *a->order);
     a->won = mp2_calloc(pes, sizeof *a->won);
-    a->live = mp2_calloc(nports, sizeof *a->live);
+    a->lv = mp2_calloc(nports, sizeof *a->lv);
     a->pmask = mp2_calloc(nports, sizeof *a->pmask);
+    a->taken = mp2_calloc(nports, sizeof *a->taken);
     a->mkey = mp2_calloc(pes, sizeof *a->mkey);
     n->arb = a;
     return a;
@@ -196,8 +218,8 @@ static uint64_t arbitrate(mp2_net *n, const uint32_t *key, mp2_netstats *st)
         for (uint32_t dy = 0; dy < cy; dy++)
             for (uint32_t dx = 0; dx < cx; dx++) {
                 const uint32_t k = key[p0 + dy * gx + dx];
-                if (k != NONE)
-                    n->queue[pending++] = k;
+                n->queue[pending] = k; /* kept unless inactive (pending < PEs seen) */
+                pending += k != NONE;
             }
         a->qend[q] = pending;
     }
@@ -213,40 +235,54 @@ static uint64_t arbitrate(mp2_net *n, const uint32_t *key, mp2_netstats *st)
     uint64_t rounds = 0;
     uint32_t nl = 0;
     uint64_t *pm = a->pmask;
+    struct rtr_live *lv = a->lv;
     for (uint32_t q = 0; q < nports; q++)
         if (a->qcur[q] < a->qend[q]) {
-            a->live[nl++] = q;
             const uint32_t len = a->qend[q] - a->qcur[q];
-            pm[q] = len >= 64 ? ~0ull : (1ull << len) - 1;
+            lv[nl++] = (struct rtr_live){len >= 64 ? ~0ull : (1ull << len) - 1, q, a->qcur[q]};
         }
+    uint8_t *taken = a->taken;
     while (csize <= 64 && pending > 0) {
         rounds++;
-        const uint32_t tag = (uint32_t)rounds;
         uint32_t heads_ok = 0, made = 0, kept = 0;
+        memset(taken, 0, nports);
         for (uint32_t k = 0; k < nl; k++) {
-            const uint32_t q = a->live[k];
-            const uint32_t *qq = n->queue + n->qhead[q];
-            const uint64_t all = pm[q];
-            for (uint64_t b = all; b; b &= b - 1) {
-                const uint32_t i = (uint32_t)__builtin_ctzll(b), d = qq[i];
-                if (n->port_busy[d] == tag)
-                    continue;
-                n->port_busy[d] = tag;
-                pm[q] = all & ~(1ull << i);
-                pending--;
+            struct rtr_live l = lv[k];
+            const uint32_t *qq = n->queue + l.h;
+            uint32_t i = (uint32_t)__builtin_ctzll(l.pm), d = qq[i];
+            if (__builtin_expect(!taken[d], 1)) {
+                /* the oldest pending request goes through: the common case */
+                taken[d] = 1;
+                heads_ok++;
                 made++;
-                heads_ok += (b == all);
-                break;
+                l.pm &= l.pm - 1;
+            } else {
+                /* the oldest is blocked: the next pending one whose port is free */
+                for (uint64_t b = l.pm & (l.pm - 1); b; b &= b - 1) {
+                    i = (uint32_t)__builtin_ctzll(b);
+                    d = qq[i];
+                    if (!taken[d]) {
+                        taken[d] = 1;
+                        made++;
+                        l.pm &= ~(1ull << i);
+                        break;
+                    }
+                }
             }
-            if (pm[q])
-                a->live[kept++] = q;
+            if (l.pm)
+                lv[kept++] = l;
+            else
+                pm[l.q] = 0;
         }
+        pending -= made;
         if (st)
             st->router_conflicts += nl - heads_ok;
         nl = kept;
         if ((uint64_t)made * 8 < nl)
             break;
     }
+    for (uint32_t k = 0; k < nl; k++)
+        pm[lv[k].q] = lv[k].pm;
     if (pending == 0)
         return rounds;
     /* The heap's view of the queues: requests made are NONE, qcur the oldest pending. */
@@ -392,14 +428,42 @@ static int memo_stale(const mp2_net *n, uint32_t changed)
     return !(n->arb->mvalid && changed == 0);
 }
 
-/* Arbitrate the pattern in mkey: the memo's result from now on. */
+/* A hash of a pattern (a look-up key only: a match is checked word for word). */
+static uint64_t pattern_hash(const uint32_t *key, uint32_t pes)
+{
+    uint64_t h = 0;
+    for (uint32_t p = 0; p < pes; p++)
+        h += (uint64_t)(key[p] + 1u) * (2u * p + 1u);
+    return h;
+}
+
+/* Arbitrate the pattern in mkey, or take the result of the same pattern arbitrated earlier:
+ * the memo's result from now on. */
 static void memo_arbitrate(mp2_net *n)
 {
     struct rtr_arb *a = n->arb;
+    const uint32_t pes = n->m->pes;
+    const uint64_t h = pattern_hash(a->mkey, pes);
+    a->mvalid = 1;
+    for (unsigned i = 0; i < RTR_PATTERNS; i++) {
+        const struct rtr_pattern *e = &a->pat[i];
+        if (e->key && e->hash == h && memcmp(e->key, a->mkey, (size_t)pes * sizeof *e->key) == 0) {
+            a->mrounds = e->rounds;
+            a->mconflicts = e->conflicts;
+            return;
+        }
+    }
     mp2_netstats loc = {0};
     a->mrounds = arbitrate(n, a->mkey, &loc);
     a->mconflicts = loc.router_conflicts;
-    a->mvalid = 1;
+    struct rtr_pattern *e = &a->pat[a->pnext];
+    a->pnext = (a->pnext + 1) % RTR_PATTERNS;
+    if (!e->key)
+        e->key = mp2_malloc((size_t)pes * sizeof *e->key);
+    memcpy(e->key, a->mkey, (size_t)pes * sizeof *e->key);
+    e->hash = h;
+    e->rounds = a->mrounds;
+    e->conflicts = a->mconflicts;
 }
 
 /* The memo's rounds, its conflicts added to st. */
