@@ -62,7 +62,7 @@ $(BIN)/mp2sim-mpi: $(MPI_OBJ) $(LIB)
 # leaves scalar (element-wise integer and IEEE f32 lanes: the results are the same).
 VEC_FLAG := $(shell $(CC) -Werror -fvect-cost-model=cheap -x c -c /dev/null -o /dev/null \
               2>/dev/null && echo -fvect-cost-model=cheap)
-$(BUILD)/sim/pe.o: CFLAGS += $(VEC_FLAG)
+$(BUILD)/sim/pe.o $(BUILD)/sim/router.o: CFLAGS += $(VEC_FLAG)
 
 $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)

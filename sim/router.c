@@ -416,6 +416,69 @@ static inline int request_fault(uint32_t t, uint32_t a, unsigned width, uint32_t
     return t >= pes ? 1 : (uint64_t)a + width > pmem_bytes ? 2 : 0;
 }
 
+static int is_pow2(uint32_t x)
+{
+    return x && !(x & (x - 1));
+}
+
+/* The target PE of every active request checked and its destination port written over the
+ * memo's pattern (UINT32_MAX for an inactive PE), in one pass that the compiler can
+ * vectorize: no early exit, and the port worked out by shifts when the grid and the clusters
+ * are powers of two (else from the table).  With addr, also that [addr + imm, + width) lies
+ * in PE memory.  Returns whether some active request is bad (the caller looks for the first
+ * one); *words: the active requests, *diff: the key bits that changed. */
+#if defined(__x86_64__) && defined(__GNUC__) && defined(__has_attribute)
+#if __has_attribute(target_clones)
+__attribute__((target_clones("avx2", "default")))
+#endif
+#endif
+static int route_keys(const mp2_net *n, const uint32_t *t, const uint32_t *addr, uint32_t imm,
+                      unsigned width, uint32_t pmem_bytes, const uint8_t *active,
+                      uint32_t *words, uint32_t *diff)
+{
+    const mp2_machine *m = n->m;
+    const uint32_t pes = m->pes, NONE = UINT32_MAX;
+    uint32_t *key = n->arb->mkey, d = 0, w = 0, bad = 0;
+    /* a + width > pmem_bytes, as a + width <= pmem_bytes <=> a <= lim */
+    const uint32_t lim = addr && pmem_bytes >= width ? pmem_bytes - width : UINT32_MAX;
+    const int none_fit = addr && pmem_bytes < width;
+    const uint32_t nx = m->nxproc, cx = m->cluster_x, cy = m->cluster_y;
+    if (is_pow2(nx) && is_pow2(cx) && is_pow2(cy) && cx <= nx) {
+        const unsigned lnx = (unsigned)__builtin_ctz(nx), lcx = (unsigned)__builtin_ctz(cx),
+                       lcy = (unsigned)__builtin_ctz(cy);
+        const unsigned sy = lnx + lcy, sq = lnx - lcx;
+        const uint32_t xm = nx - 1;
+        /* on - 1: 0 for an active PE, all ones (NONE) for an inactive one */
+#define KEYS_LOOP(BAD)                                                                        \
+        for (uint32_t p = 0; p < pes; p++) {                                                  \
+            const uint32_t on = active[p] != 0, tp = t[p];                                    \
+            const uint32_t k = ((tp >> sy) << sq | (tp & xm) >> lcx) | (on - 1);              \
+            bad |= on & (BAD);                                                                \
+            w += on;                                                                          \
+            d |= k ^ key[p];                                                                  \
+            key[p] = k;                                                                       \
+        }
+        if (addr)
+            KEYS_LOOP((tp >= pes) | (addr[p] + imm > lim))
+        else
+            KEYS_LOOP(tp >= pes)
+#undef KEYS_LOOP
+    } else {
+        for (uint32_t p = 0; p < pes; p++) {
+            const uint32_t on = active[p] != 0, tp = t[p];
+            const uint32_t a = addr ? addr[p] + imm : 0;
+            const uint32_t k = on ? n->port[tp < pes ? tp : 0] : NONE;
+            bad |= on & ((tp >= pes) | (a > lim));
+            w += on;
+            d |= k ^ key[p];
+            key[p] = k;
+        }
+    }
+    *words = w;
+    *diff = d;
+    return bad || (none_fit && w);
+}
+
 static void route_forget(mp2_net *n)
 {
     n->arb->mvalid = 0;
@@ -599,22 +662,15 @@ static int check_route(mp2_net *n, const uint32_t *t, const uint8_t *active, uin
 {
     const mp2_machine *m = n->m;
     const uint32_t pes = m->pes;
-    uint32_t *key = arb_get(n, pes / (m->cluster_x * m->cluster_y))->mkey, d = 0, w = 0;
-    for (uint32_t p = 0; p < pes; p++) {
-        uint32_t k = UINT32_MAX;
-        if (active[p]) {
-            if (t[p] >= pes) {
-                *bad_pe = p;
-                route_forget(n);
-                return -1;
-            }
-            k = n->port[t[p]];
-            w++;
-        }
-        d |= memo_put(key, p, k);
+    arb_get(n, pes / (m->cluster_x * m->cluster_y));
+    if (route_keys(n, t, NULL, 0, 0, 0, active, words, diff)) {
+        uint32_t p = 0;
+        while (!(active[p] && t[p] >= pes))
+            p++;
+        *bad_pe = p;
+        route_forget(n);
+        return -1;
     }
-    *words = w;
-    *diff = d;
     return 0;
 }
 
@@ -773,50 +829,50 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     const uint8_t full = (uint8_t)((1u << width) - 1); /* bit b: byte a + b */
     struct rtr_target *tg = arb->tgt;
     uint32_t *snext = arb->snext, *slist = arb->slist;
-    uint32_t *mlist = arb->mlist, *order = arb->order, *ucnt = arb->ucnt, *key = arb->mkey;
+    uint32_t *mlist = arb->mlist, *order = arb->order, *ucnt = arb->ucnt;
     uint8_t *won = arb->won;
-    /* One pass over the PEs: check every active request (target PE in range, [addr + imm,
-     * + width) inside memory; the first bad PE faults), materialise the units written into,
-     * count the senders per target (chaining each target's senders in PE order) and per unit
-     * of memory and destination range, and write the routing pattern over the memo's.  The
-     * columns may alias each other: the writes below go to memory, never to the register
-     * columns, so reading them as we go is safe. */
-    uint32_t ns = 0, nm = 0, diff = 0, umin = UINT32_MAX, umax = 0;
-    for (uint32_t p = 0; p < pes; p++) {
-        uint32_t k = UINT32_MAX;
-        if (active[p]) {
-            const uint32_t t = dest[p], a = addr[p] + imm;
-            const int fault = request_fault(t, a, width, pes, pmem_bytes);
+    /* Check every active request (target PE in range, [addr + imm, + width) inside memory;
+     * the first bad PE faults) and write the routing pattern over the memo's (route_keys);
+     * then one pass over the active PEs: materialise the units written into, count the
+     * senders per target (chaining each target's senders in PE order) and per unit of memory
+     * and destination range.  The columns may alias each other: the writes below go to
+     * memory, never to the register columns, so reading them as we go is safe. */
+    uint32_t ns = 0, nm = 0, diff, words, umin = UINT32_MAX, umax = 0;
+    if (route_keys(n, dest, addr, imm, width, pmem_bytes, active, &words, &diff)) {
+        for (uint32_t p = 0; p < pes; p++) {
+            const int fault = active[p] ? request_fault(dest[p], addr[p] + imm, width, pes,
+                                                        pmem_bytes) : 0;
             if (fault) {
                 *bad_pe = p;
                 *bad_kind = fault;
-                if (umin != UINT32_MAX)
-                    memset(ucnt + (size_t)umin * R, 0,
-                           (size_t)(umax - umin + 1) * R * sizeof *ucnt);
-                route_forget(n);
-                return -1;
+                break;
             }
-            pe_materialise_access(pe, a, width);
-            const uint32_t u = a >> MP2_UNIT_SHIFT;
-            ucnt[(size_t)u * R + (t >> shift)]++;
-            umin = u < umin ? u : umin;
-            umax = u > umax ? u : umax;
-            struct rtr_target *g = &tg[t];
-            if (g->mark != ep) {
-                g->mark = ep;
-                g->cnt = 1;
-                g->first = p;
-            } else {
-                if (++g->cnt == 2)
-                    mlist[nm++] = t;
-                snext[g->last] = p;
-            }
-            g->last = p;
-            won[p] = full;
-            slist[ns++] = p;
-            k = n->port[t];
         }
-        diff |= memo_put(key, p, k);
+        route_forget(n);
+        return -1;
+    }
+    for (uint32_t p = 0; p < pes; p++) {
+        if (!active[p])
+            continue;
+        const uint32_t t = dest[p], a = addr[p] + imm;
+        pe_materialise_access(pe, a, width);
+        const uint32_t u = a >> MP2_UNIT_SHIFT;
+        ucnt[(size_t)u * R + (t >> shift)]++;
+        umin = u < umin ? u : umin;
+        umax = u > umax ? u : umax;
+        struct rtr_target *g = &tg[t];
+        if (g->mark != ep) {
+            g->mark = ep;
+            g->cnt = 1;
+            g->first = p;
+        } else {
+            if (++g->cnt == 2)
+                mlist[nm++] = t;
+            snext[g->last] = p;
+        }
+        g->last = p;
+        won[p] = full;
+        slist[ns++] = p;
     }
     /* The bytes each sender of a target with several wins.  Per byte, the lowest-numbered
      * sender wins; a sender that loses any byte to a lower one, at the same address or an
@@ -883,7 +939,7 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     j.arb = memo_stale(n, diff);
     job_run(&j, store_item, (uint32_t)j.arb + R);
     uint64_t rounds = memo_rounds(n, st);
-    *cycles = charge_bits(n, CLASS_RSEND, rounds, ns, rtr_store_bits(pmem_bytes), st);
+    *cycles = charge_bits(n, CLASS_RSEND, rounds, words, rtr_store_bits(pmem_bytes), st);
     return 0;
 }
 
@@ -955,24 +1011,22 @@ int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
     const uint32_t shift = job_shift(n, &R);
     arb_get(n, m->pes / (m->cluster_x * m->cluster_y));
     /* the checks on this thread (every active request; the first bad PE faults, writing
-     * nothing), each PE's key of the pattern written over the memo's; then the loads */
+     * nothing) and each PE's key of the pattern written over the memo's, in one pass; then
+     * the loads */
     const uint32_t pes = m->pes, pmem_bytes = pe->pmem_bytes;
-    uint32_t *key = n->arb->mkey, words = 0, diff = 0;
-    for (uint32_t p = 0; p < pes; p++) {
-        uint32_t k = UINT32_MAX;
-        if (active[p]) {
-            const uint32_t t = src[p], a = addr[p] + imm;
-            const int fault = request_fault(t, a, width, pes, pmem_bytes);
+    uint32_t words, diff;
+    if (route_keys(n, src, addr, imm, width, pmem_bytes, active, &words, &diff)) {
+        for (uint32_t p = 0; p < pes; p++) {
+            const int fault = active[p] ? request_fault(src[p], addr[p] + imm, width, pes,
+                                                        pmem_bytes) : 0;
             if (fault) {
                 *bad_pe = p;
                 *bad_kind = fault;
-                route_forget(n);
-                return -1;
+                break;
             }
-            k = n->port[t];
-            words++;
         }
-        diff |= memo_put(key, p, k);
+        route_forget(n);
+        return -1;
     }
     rtr_job j = {.n = n, .R = R, .shift = shift, .pe = pe, .width = width, .dst = dst, .tgt = src,
                  .addr = addr, .active = active, .imm = imm};
