@@ -388,6 +388,51 @@ static void test_repeated_patterns(void **state)
     rig_free(&r);
 }
 
+/* The patterns the router keeps (the last 8 arbitrated): ten patterns, then the same ten
+ * again (the first two were replaced by then), then the last eight once more, and two
+ * patterns whose look-up hashes are the same but whose results differ (PE 0 to port 0 and
+ * PE 1 to port 1, or PE 0 to port 3 and PE 1 to port 0, with PE 4 to port 0 in both: one
+ * conflict, or none).  Every operation gives the reference's rounds and conflicts. */
+static void test_pattern_cache(void **state)
+{
+    (void)state;
+    rig r;
+    rig_init(&r, 32, 32);
+    const uint32_t P = r.m.pes;
+    uint32_t x = 11, *pat = mp2_calloc((size_t)P * 12, 4);
+    for (uint32_t k = 0; k < 10; k++)
+        for (uint32_t p = 0; p < P; p++)
+            pat[(size_t)k * P + p] = k % 2 ? test_rand(&x) % P : (test_rand(&x) >> 3) % (32 * k + 32);
+    /* the pair: the look-up hash is sum (port + 1) * (2p + 1), 1*1 + 2*3 = 4*1 + 1*3 */
+    uint32_t *a = pat + (size_t)10 * P, *b = pat + (size_t)11 * P;
+    assert_int_equal(port(&r.m, 4), 1);
+    assert_int_equal(port(&r.m, 12), 3);
+    a[0] = 0, a[1] = 4, a[4] = 0;
+    b[0] = 12, b[1] = 0, b[4] = 0;
+    static const uint32_t order[] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9,
+                                     2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 10, 11};
+    uint64_t conf_pair[2] = {0};
+    for (size_t i = 0; i < sizeof order / sizeof *order; i++) {
+        const uint32_t k = order[i];
+        memcpy(r.dest, pat + (size_t)k * P, (size_t)P * 4);
+        for (uint32_t p = 0; p < P; p++)
+            r.act[p] = k < 10 || p == 0 || p == 1 || p == 4;
+        uint64_t want_rounds, want_conf, cyc;
+        uint32_t bad;
+        reference_rounds(&r.m, r.dest, r.act, &want_rounds, &want_conf);
+        mp2_netstats st = {0};
+        assert_int_equal(rtr_fetch(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
+        assert_int_equal(st.router_rounds, want_rounds);
+        assert_int_equal(st.router_conflicts, want_conf);
+        if (k >= 10)
+            conf_pair[k - 10] = st.router_conflicts;
+    }
+    assert_int_equal(conf_pair[0], 1);
+    assert_int_equal(conf_pair[1], 0);
+    free(pat);
+    rig_free(&r);
+}
+
 /* All-to-one on a million PEs (65,536 ports of 16): the destination port takes one message a
  * round, port 0 drains first, every other live port is blocked in every round:
  * 2^20 rounds and 16 * Q(Q-1)/2 conflicts for Q = 65,536 ports.  The direct arbitration
@@ -946,6 +991,7 @@ int main(void)
         cmocka_unit_test(test_fetch_and_faults),
         cmocka_unit_test(test_arbitration_matches_reference),
         cmocka_unit_test(test_repeated_patterns),
+        cmocka_unit_test(test_pattern_cache),
         cmocka_unit_test(test_all_to_one_1m),
         cmocka_unit_test(test_store_overlap),
         cmocka_unit_test(test_store_groups),
