@@ -251,14 +251,15 @@ void pe_load_image(mp2_pe *pe, const uint8_t *data, uint32_t pes, uint32_t bytes
         const uint32_t *X_ = (X);                                                             \
         for (; q_ + CHUNK <= (p1); q_ += CHUNK) {                                             \
             uint32_t t_[CHUNK], nc = 0;                                                       \
-            const uint32_t *const mc_ = m + q_, *const xc_ = X_ + q_;                         \
+            uint32_t *const mc_ = m + q_;                                                     \
+            const uint32_t *const xc_ = X_ + q_;                                              \
             for (uint32_t i = 0; i < CHUNK; i++) {                                            \
                 const uint32_t e = mc_[i], x = xc_[i];                                        \
                 (void)e, (void)x;                                                             \
                 t_[i] = (EXPR);                                                               \
             }                                                                                 \
-            for (uint32_t i = 0; i < CHUNK; i++) {                                            \
-                m[q_ + i] = t_[i];                                                            \
+            for (uint32_t i = 0; i < CHUNK; i++) { /* through mc_: a vector loop */           \
+                mc_[i] = t_[i];                                                               \
                 nc += t_[i] & 1u;                                                             \
             }                                                                                 \
             n_ += nc;                                                                         \
