@@ -484,6 +484,27 @@ static void route_forget(mp2_net *n)
     n->arb->mvalid = 0;
 }
 
+/* A PE-memory load or store that route_keys found bad: the first active PE whose request
+ * faults, in *bad_pe with the kind (request_fault) in *bad_kind; the memo forgotten (its
+ * pattern was written over).  Returns -1. */
+static int mem_fault(mp2_net *n, const uint32_t *t, const uint32_t *addr, uint32_t imm,
+                     unsigned width, uint32_t pmem_bytes, const uint8_t *active,
+                     uint32_t *bad_pe, int *bad_kind)
+{
+    const uint32_t pes = n->m->pes;
+    for (uint32_t p = 0; p < pes; p++) {
+        const int fault =
+            active[p] ? request_fault(t[p], addr[p] + imm, width, pes, pmem_bytes) : 0;
+        if (fault) {
+            *bad_pe = p;
+            *bad_kind = fault;
+            break;
+        }
+    }
+    route_forget(n);
+    return -1;
+}
+
 /* Whether the pattern now in mkey must be arbitrated; changed: some PE's key differs from
  * the last pattern's. */
 static int memo_stale(const mp2_net *n, uint32_t changed)
@@ -838,19 +859,8 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
      * and destination range.  The columns may alias each other: the writes below go to
      * memory, never to the register columns, so reading them as we go is safe. */
     uint32_t ns = 0, nm = 0, diff, words, umin = UINT32_MAX, umax = 0;
-    if (route_keys(n, dest, addr, imm, width, pmem_bytes, active, &words, &diff)) {
-        for (uint32_t p = 0; p < pes; p++) {
-            const int fault = active[p] ? request_fault(dest[p], addr[p] + imm, width, pes,
-                                                        pmem_bytes) : 0;
-            if (fault) {
-                *bad_pe = p;
-                *bad_kind = fault;
-                break;
-            }
-        }
-        route_forget(n);
-        return -1;
-    }
+    if (route_keys(n, dest, addr, imm, width, pmem_bytes, active, &words, &diff))
+        return mem_fault(n, dest, addr, imm, width, pmem_bytes, active, bad_pe, bad_kind);
     for (uint32_t p = 0; p < pes; p++) {
         if (!active[p])
             continue;
@@ -1013,21 +1023,10 @@ int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
     /* the checks on this thread (every active request; the first bad PE faults, writing
      * nothing) and each PE's key of the pattern written over the memo's, in one pass; then
      * the loads */
-    const uint32_t pes = m->pes, pmem_bytes = pe->pmem_bytes;
+    const uint32_t pmem_bytes = pe->pmem_bytes;
     uint32_t words, diff;
-    if (route_keys(n, src, addr, imm, width, pmem_bytes, active, &words, &diff)) {
-        for (uint32_t p = 0; p < pes; p++) {
-            const int fault = active[p] ? request_fault(src[p], addr[p] + imm, width, pes,
-                                                        pmem_bytes) : 0;
-            if (fault) {
-                *bad_pe = p;
-                *bad_kind = fault;
-                break;
-            }
-        }
-        route_forget(n);
-        return -1;
-    }
+    if (route_keys(n, src, addr, imm, width, pmem_bytes, active, &words, &diff))
+        return mem_fault(n, src, addr, imm, width, pmem_bytes, active, bad_pe, bad_kind);
     rtr_job j = {.n = n, .R = R, .shift = shift, .pe = pe, .width = width, .dst = dst, .tgt = src,
                  .addr = addr, .active = active, .imm = imm};
     j.arb = memo_stale(n, diff);

@@ -314,6 +314,20 @@ static void reference_rounds(const mp2_machine *m, const uint32_t *dest, const u
 
 /* Random patterns of every kind (uniform, hot spots, a few destination ports, sparse active
  * sets, all-to-one) on 1K and 4K PEs: the same rounds and conflicts as the reference. */
+/* A fetch along r->dest under r->act: its rounds and conflicts must be the reference
+ * arbitration's.  Returns the conflicts. */
+static uint64_t fetch_as_reference(rig *r)
+{
+    uint64_t want_rounds, want_conf, cyc;
+    uint32_t bad;
+    reference_rounds(&r->m, r->dest, r->act, &want_rounds, &want_conf);
+    mp2_netstats st = {0};
+    assert_int_equal(rtr_fetch(r->n, r->out, r->dest, r->val, r->act, &cyc, &bad, &st), 0);
+    assert_int_equal(st.router_rounds, want_rounds);
+    assert_int_equal(st.router_conflicts, want_conf);
+    return st.router_conflicts;
+}
+
 static void test_arbitration_matches_reference(void **state)
 {
     (void)state;
@@ -343,10 +357,7 @@ static void test_arbitration_matches_reference(void **state)
         assert_int_equal(rtr_send(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
         assert_int_equal(st.router_rounds, want_rounds);
         assert_int_equal(st.router_conflicts, want_conf);
-        memset(&st, 0, sizeof st); /* the scratch is reused across operations */
-        assert_int_equal(rtr_fetch(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
-        assert_int_equal(st.router_rounds, want_rounds);
-        assert_int_equal(st.router_conflicts, want_conf);
+        fetch_as_reference(&r); /* the scratch is reused across operations */
         rig_free(&r);
     }
 }
@@ -402,7 +413,8 @@ static void test_pattern_cache(void **state)
     uint32_t x = 11, *pat = mp2_calloc((size_t)P * 12, 4);
     for (uint32_t k = 0; k < 10; k++)
         for (uint32_t p = 0; p < P; p++)
-            pat[(size_t)k * P + p] = k % 2 ? test_rand(&x) % P : (test_rand(&x) >> 3) % (32 * k + 32);
+            pat[(size_t)k * P + p] =
+                k % 2 ? test_rand(&x) % P : (test_rand(&x) >> 3) % (32 * k + 32);
     /* the pair: the look-up hash is sum (port + 1) * (2p + 1), 1*1 + 2*3 = 4*1 + 1*3 */
     uint32_t *a = pat + (size_t)10 * P, *b = pat + (size_t)11 * P;
     assert_int_equal(port(&r.m, 4), 1);
@@ -417,15 +429,9 @@ static void test_pattern_cache(void **state)
         memcpy(r.dest, pat + (size_t)k * P, (size_t)P * 4);
         for (uint32_t p = 0; p < P; p++)
             r.act[p] = k < 10 || p == 0 || p == 1 || p == 4;
-        uint64_t want_rounds, want_conf, cyc;
-        uint32_t bad;
-        reference_rounds(&r.m, r.dest, r.act, &want_rounds, &want_conf);
-        mp2_netstats st = {0};
-        assert_int_equal(rtr_fetch(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
-        assert_int_equal(st.router_rounds, want_rounds);
-        assert_int_equal(st.router_conflicts, want_conf);
+        const uint64_t conf = fetch_as_reference(&r);
         if (k >= 10)
-            conf_pair[k - 10] = st.router_conflicts;
+            conf_pair[k - 10] = conf;
     }
     assert_int_equal(conf_pair[0], 1);
     assert_int_equal(conf_pair[1], 0);
