@@ -196,6 +196,13 @@ void pe_load_begin(pe_loader *ld, mp2_pe *pe, uint32_t lo, uint32_t hi, uint32_t
     ld->define = lo == 0 && hi == pe->pes;
 }
 
+/* Whether n bytes (at most a unit) at x and y are the same: a whole unit compared as a fixed
+ * size, which the compiler does in a few vector compares rather than a call. */
+static int same_piece(const uint8_t *x, const uint8_t *y, uint32_t n)
+{
+    return n == MP2_UNIT ? memcmp(x, y, MP2_UNIT) == 0 : memcmp(x, y, n) == 0;
+}
+
 /* n bytes (within one unit) of PE p at a. */
 static void load_piece(pe_loader *ld, uint32_t p, uint32_t a, const uint8_t *d, uint32_t n)
 {
@@ -207,7 +214,7 @@ static void load_piece(pe_loader *ld, uint32_t p, uint32_t a, const uint8_t *d, 
             memcpy(sh, d, n);
             return;
         }
-        if (memcmp(sh, d, n) == 0)
+        if (same_piece(sh, d, n))
             return;
         pe_materialise(pe, u);
     }
@@ -220,8 +227,10 @@ void pe_load_put(pe_loader *ld, size_t off, const uint8_t *data, size_t n)
     if (bytes == 0)
         return;
     MP2_ASSERT(off + n <= (size_t)(ld->hi - ld->lo) * bytes);
+    /* PE p, byte a: worked out once, then stepped (a division per piece cost more than the
+     * piece) */
+    uint32_t p = ld->lo + (uint32_t)(off / bytes), a = (uint32_t)(off % bytes);
     while (n) {
-        const uint32_t p = ld->lo + (uint32_t)(off / bytes), a = (uint32_t)(off % bytes);
         uint32_t k = MP2_UNIT - (a & (MP2_UNIT - 1));
         if (k > bytes - a)
             k = bytes - a;
@@ -229,8 +238,12 @@ void pe_load_put(pe_loader *ld, size_t off, const uint8_t *data, size_t n)
             k = (uint32_t)n;
         load_piece(ld, p, a, data, k);
         data += k;
-        off += k;
         n -= k;
+        a += k;
+        if (a == bytes) {
+            a = 0;
+            p++;
+        }
     }
 }
 
