@@ -225,7 +225,6 @@ static uint64_t arbitrate(mp2_net *n, const uint32_t *key, mp2_netstats *st)
     }
     if (pending == 0)
         return 0;
-    memset(n->port_busy, 0, nports * sizeof *n->port_busy);
     /* While most live ports connect in a round, visit them in port order directly: each
      * opens its oldest pending request whose destination port is still free (a round costs
      * the live ports plus the pending requests looked at: a port's pending ones are the set
@@ -285,6 +284,8 @@ static uint64_t arbitrate(mp2_net *n, const uint32_t *key, mp2_netstats *st)
         pm[lv[k].q] = lv[k].pm;
     if (pending == 0)
         return rounds;
+    /* the heap's rounds mark a claimed destination port with the round's number */
+    memset(n->port_busy, 0, nports * sizeof *n->port_busy);
     /* The heap's view of the queues: requests made are NONE, qcur the oldest pending. */
     uint32_t nlive = nl;
     if (csize <= 64)
@@ -391,22 +392,9 @@ static uint64_t arbitrate(mp2_net *n, const uint32_t *key, mp2_netstats *st)
 
 /* The memo of the last routing: mkey holds its pattern, the destination port of every active
  * PE (NONE for an inactive one).  An operation writes its own pattern over mkey as it checks
- * its requests (key_of), noting whether any PE's key changed; route_memo then arbitrates only
- * when one did.  An operation that faults part way leaves mkey half written: it clears the
+ * its requests (route_keys), noting whether any PE's key changed; route_memo then arbitrates
+ * only when one did.  An operation that faults part way leaves mkey half written: it clears the
  * memo (route_forget). */
-static inline uint32_t key_of(const mp2_net *n, uint32_t t, int act)
-{
-    return act ? n->port[t] : UINT32_MAX;
-}
-
-/* Write PE p's key k into the memo's pattern; the bits that changed. */
-static inline uint32_t memo_put(uint32_t *key, uint32_t p, uint32_t k)
-{
-    const uint32_t d = k ^ key[p];
-    key[p] = k;
-    return d;
-}
-
 /* What is wrong with a request to PE memory of PE t at [a, a + width): 0 nothing, 1 the
  * target PE is out of range, 2 the bytes are outside PE memory (rtr_store's and rtr_load's
  * *bad_kind). */
@@ -574,8 +562,9 @@ static uint64_t route_memo(mp2_net *n, uint32_t changed, mp2_netstats *st)
  * the data movement of R ranges: a load's of the requesting PEs (each item writes only its
  * own PEs' destination register), a store's of the destination PEs (each writes only its own
  * PEs' memory and high-water marks).  No item reads what another writes, so every byte and
- * count is the serial one for any number of threads.  The arbitration is serial by nature (the rounds of the whole
- * pattern); as one item it overlaps the data movement instead of adding to it. */
+ * count is the serial one for any number of threads.  The arbitration is serial by nature
+ * (the rounds of the whole pattern); as one item it overlaps the data movement instead of
+ * adding to it. */
 enum { RTR_RANGES_MAX = 64, RTR_RANGES_PER_THREAD = 8 };
 
 typedef struct rtr_job {
@@ -647,10 +636,9 @@ uint64_t rtr_rounds(mp2_net *n, const uint32_t *target, const uint8_t *active,
                     mp2_netstats *st)
 {
     const mp2_machine *m = n->m;
-    struct rtr_arb *a = arb_get(n, m->pes / (m->cluster_x * m->cluster_y));
-    uint32_t *key = a->mkey, diff = 0;
-    for (uint32_t p = 0; p < m->pes; p++)
-        diff |= memo_put(key, p, key_of(n, target[p], active[p]));
+    arb_get(n, m->pes / (m->cluster_x * m->cluster_y));
+    uint32_t words, diff; /* every target is in range (the caller's promise) */
+    (void)route_keys(n, target, NULL, 0, 0, 0, active, &words, &diff);
     return route_memo(n, diff, st);
 }
 
@@ -928,8 +916,9 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
         }
     }
     /* The senders by destination range, then unit (PE order within one): a counting sort. */
-    rtr_job j = {.n = n, .R = R, .shift = shift, .pe = pe, .width = width, .tgt = dest, .addr = addr,
-                 .val = val, .order = order, .active = active, .won = won, .imm = imm};
+    rtr_job j = {.n = n, .R = R, .shift = shift, .pe = pe, .width = width, .tgt = dest,
+                 .addr = addr, .val = val, .order = order, .active = active, .won = won,
+                 .imm = imm};
     uint32_t pos = 0;
     for (uint32_t r = 0; r < R; r++) {
         j.seg[r] = pos;
