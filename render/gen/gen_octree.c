@@ -88,15 +88,16 @@ void gen_oct_plan(gen_ctx *g)
  * balanced lists leave short of the longest, in a step the loop takes anyway.  A separate
  * margin loop adds as many steps as the most margin processors any PE holds, whatever their
  * count over all PEs (at 64³ on 16K, 13 margin processors in all made 4 margin steps beside 4
- * node steps), so the frame's time followed the view.  First choice: the least loaded PE whose stored block holds the voxels
- * the sample reads.  When all of those are as loaded as the most loaded PE, with static
- * balancing the least loaded PE of the machine takes it (the router does not care about
- * distance) and fetches the voxels the sample reads from their owners through the router
- * into a brick at the start of the warp stage (the margins depend on the view: the front end
- * computes them per view, like the shear tables; the balanced lists do not, so their voxels
- * cannot travel with the preprocess as a node's brick does).  A record's corner is local to
- * its home block plus NR_BIAS, so a margin processor's, outside the cube, fits the same
- * bytes; one that fits neither way stays in the margin loop (finish_margins). */
+ * node steps), so the frame's time followed the view.  First choice: the least loaded PE
+ * whose stored block holds the voxels the sample reads.  When all of those are as loaded as
+ * the most loaded PE, with static balancing the least loaded PE of the machine takes it (the
+ * router does not care about distance) and fetches the voxels the sample reads from their
+ * owners through the router into a brick at the start of the warp stage (the margins depend
+ * on the view: the front end computes them per view, like the shear tables; the balanced
+ * lists do not, so their voxels cannot travel with the preprocess as a node's brick does).
+ * A record's corner is local to its home block plus NR_BIAS, so a margin processor's,
+ * outside the cube, fits the same bytes; one that fits neither way stays in the margin loop
+ * (finish_margins). */
 void gen_oct_place_margins(gen_ctx *g)
 {
     const lay_t *l = g->l;
