@@ -221,6 +221,41 @@ static void load_piece(pe_loader *ld, uint32_t p, uint32_t a, const uint8_t *d, 
     memcpy(pe_byte(pe, p, a), d, n);
 }
 
+/* PEs [p, p + np), whole, their bytes PE-major at data, unit by unit: each unit's pieces of
+ * those PEs in PE order, as load_piece would take them.  What a unit ends as depends only on
+ * its own pieces in PE order, so this is the PE-major result; but a materialised unit's
+ * pieces go to one run of its slab, and a uniform one is compared with its shadow in one
+ * loop. */
+static void load_pes(pe_loader *ld, uint32_t p, uint32_t np, const uint8_t *data)
+{
+    mp2_pe *pe = ld->pe;
+    const uint32_t bytes = ld->bytes;
+    for (uint32_t a = 0; a < bytes; a += MP2_UNIT) {
+        const uint32_t k = bytes - a < MP2_UNIT ? bytes - a : MP2_UNIT, u = a >> MP2_UNIT_SHIFT;
+        const uint8_t *d = data + a;
+        uint32_t i = 0;
+        if (pe_uniform_unit(pe, u)) {
+            uint8_t *sh = pe->shadow + a;
+            if (ld->define && p == ld->lo) {
+                memcpy(sh, d, k);
+                i = 1;
+            }
+            while (i < np && same_piece(sh, d + (size_t)i * bytes, k))
+                i++;
+            if (i == np)
+                continue;
+            pe_materialise(pe, u);
+        }
+        uint8_t *q = pe_byte(pe, p + i, a); /* PE p + i + 1's bytes follow a unit later */
+        if (k == MP2_UNIT)
+            for (; i < np; i++, q += MP2_UNIT)
+                memcpy(q, d + (size_t)i * bytes, MP2_UNIT);
+        else
+            for (; i < np; i++, q += MP2_UNIT)
+                memcpy(q, d + (size_t)i * bytes, k);
+    }
+}
+
 void pe_load_put(pe_loader *ld, size_t off, const uint8_t *data, size_t n)
 {
     const uint32_t bytes = ld->bytes;
@@ -231,6 +266,15 @@ void pe_load_put(pe_loader *ld, size_t off, const uint8_t *data, size_t n)
      * piece) */
     uint32_t p = ld->lo + (uint32_t)(off / bytes), a = (uint32_t)(off % bytes);
     while (n) {
+        if (a == 0 && n >= bytes) {
+            /* whole PEs (a decoded chunk of the image): unit by unit */
+            const uint32_t np = (uint32_t)(n / bytes);
+            load_pes(ld, p, np, data);
+            p += np;
+            data += (size_t)np * bytes;
+            n -= (size_t)np * bytes;
+            continue;
+        }
         uint32_t k = MP2_UNIT - (a & (MP2_UNIT - 1));
         if (k > bytes - a)
             k = bytes - a;

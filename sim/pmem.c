@@ -7,6 +7,7 @@
 #include <stdint.h>
 #include <string.h>
 #include <zlib.h>
+#define ZSTD_STATIC_LINKING_ONLY /* ZSTD_c_literalCompressionMode (zstd_chunk_params) */
 #include <zstd.h>
 
 #include "mp2/util.h"
@@ -484,6 +485,20 @@ void pmem_writer_abort(pmem_writer *w)
     free(w);
 }
 
+/* How the chunked writer's zstd compresses: level 1 with the literals stored as they are, not
+ * Huffman-coded.  Loading an image is mostly decoding it: on the octree frames' images
+ * (0.9 GB of PE memory, 416 MB of it not zero) this decodes in half the time of level 3
+ * with coded literals, for a third more bytes on disk, and compresses in half the time too.
+ * A zstd that refuses the literal mode (it is of the library's advanced API) keeps its
+ * default; any zstd frame decodes the same way. */
+static void zstd_chunk_params(ZSTD_CCtx *zc)
+{
+    ZSTD_CCtx_setParameter(zc, ZSTD_c_compressionLevel, 1);
+#ifdef ZSTD_c_literalCompressionMode
+    (void)ZSTD_CCtx_setParameter(zc, ZSTD_c_literalCompressionMode, ZSTD_ps_disable);
+#endif
+}
+
 pmem_writer *pmem_writer_open(const char *path, uint32_t pes, uint32_t bytes, int regs,
                               int compress, uint32_t chunk_pes)
 {
@@ -532,6 +547,7 @@ pmem_writer *pmem_writer_open(const char *path, uint32_t pes, uint32_t bytes, in
     w->crc_mem = 0;
     if (compress == MP2_PMEM_ZSTD) {
         w->zc = ZSTD_createCCtx();
+        zstd_chunk_params(w->zc);
     }
     uint8_t hdr[MP2_PMEM2_HEADER];
     memset(hdr, 0, sizeof hdr);
@@ -571,7 +587,7 @@ static int writer_flush(pmem_writer *w)
         out = w->cbuf;
         st = len;
     } else if (w->codec == MP2_PMEM_ZSTD) {
-        size_t r = ZSTD_compressCCtx(w->zc, w->cbuf, w->ccap, w->chunk, raw, 3);
+        size_t r = ZSTD_compress2(w->zc, w->cbuf, w->ccap, w->chunk, raw);
         if (ZSTD_isError(r))
             return mp2_error("%s: zstd compression failed (%s)", w->path, ZSTD_getErrorName(r));
         out = w->cbuf;
