@@ -29,7 +29,7 @@
 #include "mp2/util.h"
 
 enum {
-    DEFAULT_BLOCK = 256,  /* PEs per range */
+    DEFAULT_BLOCK = 2048, /* PEs per range at most, unless --block says (default_block) */
     MAX_BATCH = 1 << 14,  /* instructions held at most (then executed) */
     MIN_PARALLEL = 1 << 16, /* PE-instructions below which one thread runs a batch */
     SPIN = 1 << 11,       /* polls (about 30 us) before a waiting thread sleeps or yields */
@@ -307,6 +307,18 @@ static void net_job(void *ctx, mp2_task_fn *fn, void *arg)
     run_job(e, fn, arg, 1);
 }
 
+/* PEs per range without --block: DEFAULT_BLOCK, or fewer so that each thread has at least two
+ * ranges (a multiple of 64 PEs, at least 64).  Larger ranges cost less per instruction (its
+ * dispatch and active count once per range) and give the host's prefetchers longer runs of
+ * PE memory; at 2048 PEs a range's registers that an instruction touches (8 KB a column) stay
+ * in the host's L2 cache.  On the MR brain frames (16K PEs) 2048 took 3-12 % less time than 256
+ * on 1 and 2 threads; 4096 was no better, the whole array as one range worse. */
+static uint32_t default_block(uint32_t pes, unsigned threads)
+{
+    uint64_t b = pes / (2ull * threads) / 64 * 64;
+    return b < 64 ? 64 : b > DEFAULT_BLOCK ? DEFAULT_BLOCK : (uint32_t)b;
+}
+
 static void layout(struct mp2_engine *e)
 {
     const uint32_t P = e->s->pe.pes;
@@ -323,7 +335,7 @@ struct mp2_engine *eng_new(mp2_sim *s)
     struct mp2_engine *e = mp2_calloc(1, sizeof *e);
     e->s = s;
     e->threads = 1;
-    e->block = DEFAULT_BLOCK;
+    e->block = default_block(s->pe.pes, 1);
     e->cap = 256;
     e->b = mp2_malloc(e->cap * sizeof *e->b);
     e->cyc = mp2_malloc(e->cap * sizeof *e->cyc);
@@ -354,7 +366,7 @@ void sim_set_engine(mp2_sim *s, const mp2_engine_opts *o)
     stop_pool(e);
     e->plain = o->plain;
     e->threads = o->threads ? o->threads : 1;
-    e->block = o->block ? (o->block + 63) / 64 * 64 : DEFAULT_BLOCK;
+    e->block = o->block ? (o->block + 63) / 64 * 64 : default_block(s->pe.pes, e->threads);
     if (e->threads > 1 && !e->plain)
         start_pool(e);
     if (s->net)

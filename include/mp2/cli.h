@@ -37,7 +37,8 @@ typedef struct mp2_cli {
     "  --threads N     host threads for the PE array, 1..256 (default: the cores online)\n" \
     "  --engine E      blocked (default: runs of PE instructions range by range of PEs)\n" \
     "                  or plain (each instruction on all PEs at once); same results\n" \
-    "  --block N       PEs per range of the blocked engine, 1..1048576 (default 256)\n" \
+    "  --block N       PEs per range of the blocked engine, 1..1048576 (default 2048,\n" \
+    "                  or fewer for at least 2 ranges per thread)\n" \
     "Output paths are checked before the run (exit 2); the outputs appear together, only\n" \
     "after a run that halted.  An output (stdout too) that cannot be written: exit 1.\n"
 
