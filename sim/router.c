@@ -884,21 +884,28 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
             n->hslot[i].tag = 0;
         n->hepoch = 1;
     }
+    /* The bytes a sender at a keeps of its range beside an earlier sender at b: b - a = d < width
+     * takes the bytes from b on (keep_up[d]), a - b = d in [1, width) those before b + width
+     * (keep_down[d]); any other distance, 4 included, takes none. */
+    uint32_t keep_up[5], keep_down[5];
+    for (uint32_t d = 0; d < 5; d++) {
+        keep_up[d] = d < width ? (1u << d) - 1 : ~0u;
+        keep_down[d] = d >= 1 && d < width ? ~((1u << (width - d)) - 1) : ~0u;
+    }
     for (uint32_t g = 0; g < nm; g++) {
         const uint32_t t = mlist[g], k = tg[t].cnt;
-        uint32_t grp[16];
+        uint32_t seen[16]; /* the addresses of the group's senders so far */
         for (uint32_t j = 0, q = tg[t].first; j < k; j++, q = snext[q]) {
             const uint32_t a = addr[q] + imm;
             unsigned w = full;
             if (k <= 16) {
-                for (uint32_t e = 0; e < j && w; e++) {
-                    const uint32_t b = addr[grp[e]] + imm; /* earlier: [b, b + width) */
-                    if (b >= a && b - a < width)
-                        w &= (1u << (b - a)) - 1;          /* bytes from b on are taken */
-                    else if (a > b && a - b < width)
-                        w &= ~((1u << (width - (a - b))) - 1); /* bytes before b + width */
+                /* each earlier range [b, b + width), without branches: the distance b - a
+                 * (or a - b) is out of range, 4 in the tables, unless they overlap */
+                for (uint32_t e = 0; e < j; e++) {
+                    const uint32_t b = seen[e], up = b - a, down = a - b;
+                    w &= keep_up[up < 4 ? up : 4] & keep_down[down < 4 ? down : 4];
                 }
-                grp[j] = q;
+                seen[j] = a;
             } else {
                 for (unsigned c = 0; c < width;) {
                     const uint32_t ab = a + c, wd = ab >> 2, first = ab & 3;

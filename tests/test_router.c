@@ -518,9 +518,8 @@ static void test_store_overlap(void **state)
  * senders, both of rtr_store's ways of keeping the bytes written), against the rule worked
  * out byte by byte here: per byte the lowest sender wins; a sender losing any byte counts one
  * collision; the high-water mark is one past the highest byte written. */
-static void test_store_groups(void **state)
+static void store_groups(unsigned W)
 {
-    (void)state;
     rig r;
     rig_init(&r, 32, 32);
     const uint32_t P = r.m.pes, T = 24, SPAN = 16;
@@ -547,7 +546,7 @@ static void test_store_groups(void **state)
         const uint32_t t = r.dest[p];
         int lost = 0;
         uint32_t top = 0;
-        for (uint32_t b = 0; b < 4; b++) {
+        for (uint32_t b = 0; b < W; b++) {
             const size_t at = (size_t)t * SPAN + addr[p] + b;
             if (owner[at] != UINT32_MAX) {
                 lost = 1;
@@ -565,7 +564,7 @@ static void test_store_groups(void **state)
     uint64_t cyc;
     uint32_t bad;
     int kind;
-    assert_int_equal(rtr_store(r.n, &pe, 4, r.dest, addr, 0, r.val, r.act, &cyc, &bad, &kind,
+    assert_int_equal(rtr_store(r.n, &pe, W, r.dest, addr, 0, r.val, r.act, &cyc, &bad, &kind,
                                &st), 0);
     for (uint32_t t = 0; t < T; t++) {
         uint8_t got[16];
@@ -580,6 +579,14 @@ static void test_store_groups(void **state)
     free(owner);
     pe_free(&pe);
     rig_free(&r);
+}
+
+/* ... for stores of 1 to 4 bytes (rstx32 stores 4; the model takes any width up to a word) */
+static void test_store_groups(void **state)
+{
+    (void)state;
+    for (unsigned w = 1; w <= 4; w++)
+        store_groups(w);
 }
 
 /* Clusters of 2x2, 8x8 (64 PEs: every bit of a port's request mask) and 16x8 (more PEs than a
