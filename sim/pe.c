@@ -810,8 +810,8 @@ static int gather_ok(const mp2_pe *pe)
 
 /* An indirect load of width 1 or 4 from uniform units (a table every PE holds alike, kept
  * once in the shadow) on PEs [p0, p1), eight PEs at a time: each lane's unit stride (0
- * uniform, MP2_UNIT materialised) gathered from the unit table, then the values from the
- * shadow; a byte comes from the aligned 32-bit word holding it, which never leaves its unit,
+ * uniform, MP2_UNIT materialised) gathered from the unit table (not when every unit between
+ * the lowest and highest active address is uniform), then the values from the shadow; a byte comes from the aligned 32-bit word holding it, which never leaves its unit,
  * and a word that straddles two units is loaded one PE at a time.  At the first eight with
  * a lane in a materialised unit it stops (before touching them) and returns their first
  * PE: one miss per PE in the host's memory, those the one-PE loop overlaps better than a
@@ -831,7 +831,27 @@ __attribute__((target("avx2"))) static uint32_t gather_load(mp2_pe *pe, uint32_t
     const __m256i lim = _mm256_set1_epi32(64 - (int)width); /* in-unit offsets that fit */
     const __m256i low = width == 1 ? _mm256_set1_epi32(~3) : _mm256_set1_epi32(-1);
     const __m256i keep = width == 1 ? _mm256_set1_epi32(0xff) : _mm256_set1_epi32(-1);
+    /* the lowest and highest active address: when every unit between them is uniform, no
+     * lane's unit need be looked at */
+    __m256i vlo = _mm256_set1_epi32(-1), vhi = zero;
     uint32_t p = p0;
+    for (; p + 8 <= p1; p += 8) {
+        const __m256i m = _mm256_loadu_si256((const __m256i *)(const void *)(M + p));
+        const __m256i a = _mm256_add_epi32(_mm256_loadu_si256((const __m256i *)(const void *)(A + p)), vimm);
+        vlo = _mm256_min_epu32(vlo, _mm256_or_si256(a, _mm256_xor_si256(m, _mm256_set1_epi32(-1))));
+        vhi = _mm256_max_epu32(vhi, _mm256_and_si256(a, m));
+    }
+    uint32_t los[8], his[8], lo = UINT32_MAX, hi = 0;
+    _mm256_storeu_si256((__m256i *)(void *)los, vlo);
+    _mm256_storeu_si256((__m256i *)(void *)his, vhi);
+    for (int i = 0; i < 8; i++) {
+        lo = los[i] < lo ? los[i] : lo;
+        hi = his[i] > hi ? his[i] : hi;
+    }
+    int uniform = lo <= hi;
+    for (uint32_t u = lo >> MP2_UNIT_SHIFT; uniform && u <= (hi + width - 1) >> MP2_UNIT_SHIFT; u++)
+        uniform = pe_uniform_unit(pe, u);
+    p = p0;
     for (; p + 8 <= p1; p += 8) {
         __m256i m = _mm256_loadu_si256((const __m256i *)(const void *)(M + p));
         if (_mm256_testz_si256(m, m))
@@ -842,10 +862,12 @@ __attribute__((target("avx2"))) static uint32_t gather_load(mp2_pe *pe, uint32_t
         /* lanes whose access straddles two units: one PE at a time below */
         const __m256i split = _mm256_and_si256(m, _mm256_cmpgt_epi32(off, lim));
         m = _mm256_andnot_si256(split, m);
-        const __m256i str = _mm256_mask_i32gather_epi32(zero, strides, _mm256_slli_epi32(u, 2),
-                                                        m, 4);
-        if (!_mm256_testz_si256(str, str))
-            return p; /* a lane in a materialised unit */
+        if (!uniform) {
+            const __m256i str = _mm256_mask_i32gather_epi32(zero, strides,
+                                                            _mm256_slli_epi32(u, 2), m, 4);
+            if (!_mm256_testz_si256(str, str))
+                return p; /* a lane in a materialised unit */
+        }
         const __m256i wo = _mm256_and_si256(off, low);
         const __m256i is = _mm256_add_epi32(_mm256_slli_epi32(u, MP2_UNIT_SHIFT), wo);
         __m256i v = _mm256_mask_i32gather_epi32(zero, shadow, is, m, 1);
