@@ -825,10 +825,10 @@ __attribute__((target("avx2"))) static uint32_t gather_load(mp2_pe *pe, uint32_t
     uint32_t *hw = pe->hw;
     const int *strides = (const int *)(const void *)pe->unit + 2;
     const int *shadow = (const int *)(const void *)pe->shadow;
-    const __m256i vimm = _mm256_set1_epi32((int)imm), v63 = _mm256_set1_epi32(63);
+    const __m256i vimm = _mm256_set1_epi32((int)imm), vofs = _mm256_set1_epi32(MP2_UNIT - 1);
     const __m256i zero = _mm256_setzero_si256();
     const __m256i vw = _mm256_set1_epi32((int)width);
-    const __m256i lim = _mm256_set1_epi32(64 - (int)width); /* in-unit offsets that fit */
+    const __m256i lim = _mm256_set1_epi32(MP2_UNIT - (int)width); /* in-unit offsets that fit */
     const __m256i low = width == 1 ? _mm256_set1_epi32(~3) : _mm256_set1_epi32(-1);
     const __m256i keep = width == 1 ? _mm256_set1_epi32(0xff) : _mm256_set1_epi32(-1);
     /* the lowest and highest active address: when every unit between them is uniform, no
@@ -858,7 +858,7 @@ __attribute__((target("avx2"))) static uint32_t gather_load(mp2_pe *pe, uint32_t
             continue;
         const __m256i a = _mm256_add_epi32(_mm256_loadu_si256((const __m256i *)(const void *)(A + p)), vimm);
         const __m256i u = _mm256_srli_epi32(a, MP2_UNIT_SHIFT);
-        const __m256i off = _mm256_and_si256(a, v63);
+        const __m256i off = _mm256_and_si256(a, vofs);
         /* lanes whose access straddles two units: one PE at a time below */
         const __m256i split = _mm256_and_si256(m, _mm256_cmpgt_epi32(off, lim));
         m = _mm256_andnot_si256(split, m);

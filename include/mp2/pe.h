@@ -13,7 +13,7 @@
 enum { MP2_ENABLE_DEPTH = 64 };
 
 /* Bytes per unit of PE memory (a power of two). */
-enum { MP2_UNIT_SHIFT = 6, MP2_UNIT = 1 << MP2_UNIT_SHIFT };
+enum { MP2_UNIT_SHIFT = 5, MP2_UNIT = 1 << MP2_UNIT_SHIFT };
 
 typedef struct mp2_memunit {
     uint8_t *base;         /* the slab, or the unit's bytes in the shadow */
