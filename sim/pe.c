@@ -81,6 +81,12 @@ void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t base, uint32_t pes
     pe_update_mask(pe);
 }
 
+void pe_regs_used(mp2_pe *pe, unsigned nregs)
+{
+    const size_t col = (size_t)pe->pes * sizeof *pe->reg;
+    mp2_zsmall(pe->reg, MP2_NREGS * col, nregs * col);
+}
+
 void pe_free(mp2_pe *pe)
 {
     mp2_zfree(pe->reg, (size_t)MP2_NREGS * pe->pes * sizeof *pe->reg);

@@ -103,6 +103,24 @@ int sim_stream_image(mp2_sim *s)
 static int init_part(mp2_sim *s, const mp2_machine *m, const mp2_program *p,
                      const mp2_pmem_image *img, int timeline, uint32_t base, uint32_t pes);
 
+/* One more than the highest PE register the program names (what its instructions can
+ * touch; a .pmem image holds memory only). */
+static unsigned program_regs(const mp2_program *p)
+{
+    unsigned n = 0;
+    for (size_t pc = 0; pc < p->n; pc++) {
+        const mp2_insn *in = &p->code[pc];
+        unsigned slot = 0;
+        for (const char *k = mp2_ops[in->op].format; *k; k++) {
+            if (*k == 'r' && in->a[slot] + 1u > n)
+                n = in->a[slot] + 1u;
+            if (*k == 's' || *k == 'r' || *k == 'd' || *k == 'm')
+                slot++;
+        }
+    }
+    return n;
+}
+
 int sim_init(mp2_sim *s, const mp2_machine *m, const mp2_program *p, const mp2_pmem_image *img,
              int timeline)
 {
@@ -160,6 +178,7 @@ static int init_part(mp2_sim *s, const mp2_machine *m, const mp2_program *p,
     s->prog = p;
     ev_init(&s->evq);
     pe_init_range(&s->pe, m, base, pes);
+    pe_regs_used(&s->pe, program_regs(p));
     if (img) {
         pe_load_image(&s->pe, img->data, img->pes, img->bytes);
         s->st.pmem_image_bytes = img->bytes;

@@ -130,6 +130,16 @@ void *mp2_zalloc(size_t n)
     return p;
 }
 
+void mp2_zsmall(void *p, size_t n, size_t used)
+{
+#ifdef MADV_NOHUGEPAGE
+    if (n >= HUGE_PAGE && used < HUGE_PAGE)
+        madvise(p, huge_round(n), MADV_NOHUGEPAGE); /* advice only, as in mp2_zalloc */
+#else
+    (void)p, (void)n, (void)used;
+#endif
+}
+
 void mp2_zfree(void *p, size_t n)
 {
     if (!p)

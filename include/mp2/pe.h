@@ -111,6 +111,9 @@ uint32_t pe_uniform_value(const mp2_bent *b, const uint32_t *val, uint64_t *div0
 void pe_init(mp2_pe *pe, const mp2_machine *m);
 /* The same for the pes PEs from machine PE base on (whole rows). */
 void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t base, uint32_t pes);
+/* Only registers 0 .. nregs - 1 will be touched (the program's operands): a few columns of a
+ * large array are kept in small pages (mp2_zsmall).  Before any register is written. */
+void pe_regs_used(mp2_pe *pe, unsigned nregs);
 void pe_free(mp2_pe *pe);
 /* Register column r. */
 static inline uint32_t *pe_col(mp2_pe *pe, unsigned r) { return pe->reg + (size_t)r * pe->pes; }

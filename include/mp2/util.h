@@ -42,6 +42,10 @@ char *mp2_strdup(const char *s);
  * per huge page instead of one per small page.  Pages never written stay unbacked.  Freed
  * with mp2_zfree(p, n), the same n. */
 void *mp2_zalloc(size_t n);
+/* Only the first `used` bytes of the n-byte block p from mp2_zalloc will be touched: when
+ * they fit in less than a huge page, the block is kept in small pages (a huge page would back
+ * more memory than is used).  Call it before the block is touched. */
+void mp2_zsmall(void *p, size_t n, size_t used);
 void mp2_zfree(void *p, size_t n);
 
 /* Output files written to "<path>.tmp.<pid>" and renamed into place by mp2_out_commit, so a
