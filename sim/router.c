@@ -842,10 +842,10 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     uint8_t *won = arb->won;
     /* Check every active request (target PE in range, [addr + imm, + width) inside memory;
      * the first bad PE faults) and write the routing pattern over the memo's (route_keys);
-     * then one pass over the active PEs: materialise the units written into, count the
-     * senders per target (chaining each target's senders in PE order) and per unit of memory
-     * and destination range.  The columns may alias each other: the writes below go to
-     * memory, never to the register columns, so reading them as we go is safe. */
+     * then one pass over the active PEs: count the senders per target (chaining each
+     * target's senders in PE order) and per unit of memory and destination range.  The
+     * columns may alias each other: the writes below go to memory, never to the register
+     * columns, so reading them as we go is safe. */
     uint32_t ns = 0, nm = 0, diff, words, umin = UINT32_MAX, umax = 0;
     if (route_keys(n, dest, addr, imm, width, pmem_bytes, active, &words, &diff))
         return mem_fault(n, dest, addr, imm, width, pmem_bytes, active, bad_pe, bad_kind);
@@ -853,7 +853,6 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
         if (!active[p])
             continue;
         const uint32_t t = dest[p], a = addr[p] + imm;
-        pe_materialise_access(pe, a, width);
         const uint32_t u = a >> MP2_UNIT_SHIFT;
         ucnt[(size_t)u * R + (t >> shift)]++;
         umin = u < umin ? u : umin;
@@ -872,6 +871,15 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
         won[p] = full;
         slist[ns++] = p;
     }
+    /* The units written into, materialised (after the count: it does not depend on them).
+     * Once a frame's arrays are in use every unit from the lowest to the highest one written
+     * (a sender's last byte may lie in the unit after) usually is already: then one look
+     * along them, else each sender's. */
+    int ready = ns > 0;
+    for (uint32_t u = umin; ready && u <= umax + 1 && u < pe->units; u++)
+        ready = !pe_uniform_unit(pe, u);
+    for (uint32_t i = 0; !ready && i < ns; i++)
+        pe_materialise_access(pe, addr[slist[i]] + imm, width);
     /* The bytes each sender of a target with several wins.  Per byte, the lowest-numbered
      * sender wins; a sender that loses any byte to a lower one, at the same address or an
      * overlapping unaligned one, counts one collision and writes only the bytes it won.
