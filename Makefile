@@ -24,7 +24,8 @@ NIFTI_LIBS   := $(shell pkg-config --libs nifti2 2>/dev/null || echo -lnifti2 -l
 WARN    := -Wall -Wextra -Wshadow -Wconversion -Wmissing-prototypes -Wstrict-prototypes
 CFLAGS  := -std=c11 $(OPT) $(SAN) $(WARN) -D_POSIX_C_SOURCE=200809L -Iinclude -MMD -MP \
            $(shell pkg-config --cflags libpng 2>/dev/null) $(NIFTI_CFLAGS)
-LDLIBS  := $(shell pkg-config --libs libpng 2>/dev/null || echo -lpng) $(NIFTI_LIBS) -lz -lzstd -lisal -lm -pthread
+LDLIBS  := $(shell pkg-config --libs libpng 2>/dev/null || echo -lpng) $(NIFTI_LIBS) \
+           -lz -lzstd -llz4 -lisal -lm -pthread
 TESTLIBS := -lcmocka
 
 LIB_SRC  := $(filter-out %/main.c sim/mpi_%.c,$(wildcard sim/*.c render/*.c render/gen/*.c))

@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <stdint.h>
 #include <string.h>
+#include <lz4.h>
 #include <zlib.h>
 #define ZSTD_STATIC_LINKING_ONLY /* ZSTD_c_literalCompressionMode (zstd_chunk_params) */
 #include <zstd.h>
@@ -229,6 +230,8 @@ static int pmem_stream(const uint8_t *file, size_t n, const char *path, pmem_sin
  * ---------------------------------------------------------------------------------------- */
 
 enum { MAX_PMEM2_TOTAL_SHIFT = 36, MAX_CHUNK = 1u << 30, CHUNK_TARGET = 4u << 20 };
+/* The chunked writer's LZ4 acceleration (1 = LZ4's default; larger: faster, larger files). */
+enum { LZ4_ACCEL = 1 };
 
 /* Where a reader gets the file's bytes: held in memory, or read from an open file. */
 typedef struct psrc {
@@ -305,8 +308,8 @@ static int chunked_open(const psrc *s, const char *path, chunked *c)
     c->nchunks = rd32(h + 28);
     c->crc_mem = rd32(h + 32);
     uint64_t ioff = rd64(h + 40);
-    if (c->flags & ~(uint32_t)(MP2_PMEM_F_ZLIB | MP2_PMEM_F_REGS | MP2_PMEM_F_ZSTD) ||
-        ((c->flags & MP2_PMEM_F_ZLIB) && (c->flags & MP2_PMEM_F_ZSTD)))
+    const uint32_t codecs = c->flags & (MP2_PMEM_F_ZLIB | MP2_PMEM_F_ZSTD | MP2_PMEM_F_LZ4);
+    if (c->flags & ~(uint32_t)(MP2_PMEM_F_REGS | codecs) || (codecs & (codecs - 1)))
         return mp2_error("%s: unknown flags 0x%x", path, c->flags);
     /* no memory at all is allowed with registers: the dump of a program that used none */
     if (c->pes == 0 || (c->bytes == 0 && !(c->flags & MP2_PMEM_F_REGS)) ||
@@ -340,7 +343,7 @@ static int chunked_open(const psrc *s, const char *path, chunked *c)
             c->acu[r] = rd32(c->index + (size_t)c->nchunks * MP2_PMEM2_ENTRY + 4 * r);
     /* the chunks lie back to back from the header to the index */
     uint64_t at = MP2_PMEM2_HEADER;
-    const int codec = c->flags & (MP2_PMEM_F_ZLIB | MP2_PMEM_F_ZSTD);
+    const int codec = codecs != 0;
     for (uint32_t k = 0; k < c->nchunks; k++) {
         const uint8_t *e = c->index + (size_t)k * MP2_PMEM2_ENTRY;
         uint64_t off = rd64(e), st = rd64(e + 8);
@@ -401,6 +404,15 @@ static int chunk_decode(const psrc *s, const char *path, const chunked *c, uint3
         if (ZSTD_isError(r))
             why = ZSTD_getErrorName(r);
         else if (r != raw)
+            why = "wrong length";
+    } else if (c->flags & MP2_PMEM_F_LZ4) {
+        /* raw <= MAX_CHUNK fits an int (chunked_open); st may not */
+        const int r = st > INT32_MAX ? -1
+                                     : LZ4_decompress_safe((const char *)src, (char *)out,
+                                                           (int)st, (int)raw);
+        if (r < 0)
+            why = "malformed LZ4 block";
+        else if ((size_t)r != raw)
             why = "wrong length";
     } else {
         memcpy(out, src, raw);
@@ -507,7 +519,8 @@ pmem_writer *pmem_writer_open(const char *path, uint32_t pes, uint32_t bytes, in
         mp2_error("%s: impossible size: %u PEs x %u bytes", path, pes, bytes);
         return NULL;
     }
-    if (compress != MP2_PMEM_RAW && compress != MP2_PMEM_ZLIB && compress != MP2_PMEM_ZSTD) {
+    if (compress != MP2_PMEM_RAW && compress != MP2_PMEM_ZLIB && compress != MP2_PMEM_ZSTD &&
+        compress != MP2_PMEM_LZ4) {
         mp2_error("%s: unknown compression %d", path, compress);
         return NULL;
     }
@@ -540,6 +553,7 @@ pmem_writer *pmem_writer_open(const char *path, uint32_t pes, uint32_t bytes, in
     w->chunk = mp2_malloc(raw);
     w->ccap = compress == MP2_PMEM_ZSTD   ? ZSTD_compressBound(raw)
               : compress == MP2_PMEM_ZLIB ? (size_t)compressBound((uLong)raw)
+              : compress == MP2_PMEM_LZ4  ? (size_t)LZ4_compressBound((int)raw)
                                           : 0;
     w->cbuf = w->ccap ? mp2_malloc(w->ccap) : NULL;
     w->index = mp2_calloc((size_t)w->nchunks * MP2_PMEM2_ENTRY + MP2_NREGS * 4 + 4, 1);
@@ -592,6 +606,13 @@ static int writer_flush(pmem_writer *w)
             return mp2_error("%s: zstd compression failed (%s)", w->path, ZSTD_getErrorName(r));
         out = w->cbuf;
         st = r;
+    } else if (w->codec == MP2_PMEM_LZ4) {
+        const int r = LZ4_compress_fast((const char *)w->chunk, (char *)w->cbuf, (int)raw,
+                                        (int)w->ccap, LZ4_ACCEL);
+        if (r <= 0)
+            return mp2_error("%s: LZ4 compression failed", w->path);
+        out = w->cbuf;
+        st = (size_t)r;
     }
     if (fwrite(out, 1, st, w->o.fp) != st)
         return mp2_error("%s: write failed", w->path);
@@ -670,6 +691,7 @@ int pmem_writer_close(pmem_writer *w, const uint32_t *acu)
     wr32(hdr + 16, w->bytes);
     wr32(hdr + 20, (w->codec == MP2_PMEM_ZLIB ? MP2_PMEM_F_ZLIB : 0u) |
                        (w->codec == MP2_PMEM_ZSTD ? MP2_PMEM_F_ZSTD : 0u) |
+                       (w->codec == MP2_PMEM_LZ4 ? MP2_PMEM_F_LZ4 : 0u) |
                        (w->regs ? MP2_PMEM_F_REGS : 0u));
     wr32(hdr + 24, w->cpes);
     wr32(hdr + 28, w->nchunks);
@@ -859,6 +881,8 @@ static int pmem_write_gen(const char *path, uint32_t pes, uint32_t bytes, const 
         return pmem_writer_close(w, acu);
     }
     compress &= ~MP2_PMEM_SINGLE;
+    if (compress != MP2_PMEM_RAW && compress != MP2_PMEM_ZLIB && compress != MP2_PMEM_ZSTD)
+        return mp2_error("%s: the single-stream form is stored, zlib or zstd", path);
     size_t mem = (size_t)pes * bytes;
     size_t total = mem + (reg ? regs_bytes(pes) : 0);
     uint8_t hdr[MP2_PMEM_HEADER];

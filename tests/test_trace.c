@@ -681,7 +681,7 @@ static uint32_t write_chunked(const char *path, int compress, int regs, mp2_pmem
 static void test_chunked_writer(void **state)
 {
     (void)state;
-    for (int z = 0; z < 3; z++)
+    for (int z = MP2_PMEM_RAW; z <= MP2_PMEM_LZ4; z++)
         for (int regs = 0; regs < 2; regs++) {
             char path[512];
             snprintf(path, sizeof path, "%s/w%d%d.pmem", tmpdir, z, regs);
@@ -715,6 +715,15 @@ static void test_chunked_writer(void **state)
     assert_memory_equal(f1, f2, n1);
     free(f1);
     free(f2);
+    /* the single-stream form has no LZ4: one line, no file */
+    snprintf(p2, sizeof p2, "%s/single_lz4.pmem", tmpdir);
+    mp2_set_progname("tinspect");
+    mp2_capture_errors(errbuf, sizeof errbuf);
+    assert_int_equal(pmem_write(p2, &a, MP2_PMEM_LZ4 | MP2_PMEM_SINGLE), -1);
+    mp2_capture_errors(NULL, 0);
+    assert_non_null(strstr(errbuf, "single_lz4.pmem: the single-stream form is stored, zlib or "
+                                   "zstd"));
+    assert_int_equal(access(p2, F_OK), -1);
     /* misuse: a put out of order, a close before the last PE (no file is left) */
     snprintf(p2, sizeof p2, "%s/partial.pmem", tmpdir);
     w = pmem_writer_open(p2, CK_PES, CK_BYTES, 0, MP2_PMEM_RAW, 0);
@@ -765,14 +774,16 @@ static void test_pmem_range(void **state)
     (void)state;
     static const uint32_t ranges[][2] = {{0, CK_PES}, {0, 1}, {3, 5}, {7, 9}, {8, 16},
                                          {15, 41}, {95, CK_PES}, {99, CK_PES}, {40, 48}};
-    for (int form = 0; form < 4; form++) { /* chunked zstd, chunked raw, single zlib, raw */
+    for (int form = 0; form < 5; form++) { /* chunked zstd, raw; single zlib, raw; chunked lz4 */
         char ppath[512], tpath[512], name[64];
         snprintf(name, sizeof name, "r%d.pmem", form);
         snprintf(ppath, sizeof ppath, "%s/%s", tmpdir, name);
         snprintf(tpath, sizeof tpath, "%s/r%d.trace", tmpdir, form);
         mp2_pmem_image a;
-        if (form < 2) {
-            write_chunked(ppath, form == 0 ? MP2_PMEM_ZSTD : MP2_PMEM_RAW, form == 0, &a);
+        if (form < 2 || form == 4) {
+            write_chunked(ppath, form == 0 ? MP2_PMEM_ZSTD : form == 4 ? MP2_PMEM_LZ4
+                                                                        : MP2_PMEM_RAW,
+                          form == 0, &a);
         } else {
             make_image(&a, CK_PES, CK_BYTES, form == 2);
             assert_int_equal(pmem_write(ppath, &a, (form == 2) | MP2_PMEM_SINGLE), 0);
@@ -809,7 +820,7 @@ static void test_pmem_range(void **state)
 static void test_chunked_damage(void **state)
 {
     (void)state;
-    for (int z = 0; z < 3; z++) {
+    for (int z = MP2_PMEM_RAW; z <= MP2_PMEM_LZ4; z++) {
         for (int m = 0; m < 4; m++) {
             char ppath[512], tpath[512], name[64], want[1400];
             snprintf(name, sizeof name, "d%d%d.pmem", z, m);

@@ -573,6 +573,7 @@ static int cmd_pmem(int argc, char **argv)
     uint32_t flags = le32(h + 20);
     const char *codec = (flags & MP2_PMEM_F_ZLIB)   ? "zlib"
                         : (flags & MP2_PMEM_F_ZSTD) ? "zstd"
+                        : (flags & MP2_PMEM_F_LZ4)  ? "lz4"
                                                     : "stored";
     if (le32(h + 8) == MP2_PMEM_VERSION_CHUNKED)
         printf("form: version 2, %u chunks of %u PEs, %s\n", le32(h + 28), le32(h + 24), codec);

@@ -93,7 +93,8 @@ typedef struct mp2_pmem_image {
  *  12  u32      PE count
  *  16  u32      bytes per PE
  *  20  u32      flags: bit 0 = payload is zlib-compressed, bit 1 = registers follow the memory,
- *               bit 2 = payload is zstd-compressed (one zstd frame)
+ *               bit 2 = payload is zstd-compressed (one zstd frame); bit 3 (LZ4) is of
+ *               version 2 only
  *  24  u64      payload size in bytes (as stored)
  *  32  u32      CRC-32 of the uncompressed payload
  *  36  u32      CRC-32 of bytes 0..35 (header check)
@@ -107,7 +108,8 @@ typedef struct mp2_pmem_image {
  *   8  u32      version (2)
  *  12  u32      PE count
  *  16  u32      bytes per PE
- *  20  u32      flags, as version 1 (bit 0 zlib, bit 1 registers, bit 2 zstd; per chunk)
+ *  20  u32      flags, as version 1 (bit 0 zlib, bit 1 registers, bit 2 zstd, bit 3 LZ4: one
+ *               LZ4 block; at most one codec; per chunk)
  *  24  u32      C, PEs per chunk (>= 1)
  *  28  u32      chunk count, ceil(PE count / C)
  *  32  u32      CRC-32 of the whole memory, PE-major (the .pmem directive's crc32)
@@ -117,16 +119,22 @@ typedef struct mp2_pmem_image {
  *  52  u32      CRC-32 of bytes 0..51 (header check)
  *  56  the chunks, back to back in PE order; chunk k holds PEs [k C, min((k+1) C, PE count)):
  *      their memory PE-major, then with bit 1 their 64 u32 registers each, PE-major;
- *      one zlib stream, one zstd frame, or stored as is
+ *      one zlib stream, one zstd frame, one LZ4 block, or stored as is
  *  index: per chunk 24 bytes: u64 offset, u64 stored size, u32 CRC-32 of the chunk's
  *      uncompressed bytes, u32 0; then with bit 1 the 64 u32 ACU registers; then u32 CRC-32
  *      of the index bytes before it.  The file ends there.
  * The header's CRC identifies the whole image (a whole read checks it); each chunk's CRC lets
  * a range reader check what it reads without reading the rest. */
-enum { MP2_PMEM_HEADER = 40, MP2_PMEM_F_ZLIB = 1, MP2_PMEM_F_REGS = 2, MP2_PMEM_F_ZSTD = 4 };
+enum {
+    MP2_PMEM_HEADER = 40,
+    MP2_PMEM_F_ZLIB = 1,
+    MP2_PMEM_F_REGS = 2,
+    MP2_PMEM_F_ZSTD = 4,
+    MP2_PMEM_F_LZ4 = 8,
+};
 enum { MP2_PMEM_VERSION_CHUNKED = 2, MP2_PMEM2_HEADER = 56, MP2_PMEM2_ENTRY = 24 };
 /* pmem_write's compress argument. */
-enum { MP2_PMEM_RAW = 0, MP2_PMEM_ZLIB = 1, MP2_PMEM_ZSTD = 2 };
+enum { MP2_PMEM_RAW = 0, MP2_PMEM_ZLIB = 1, MP2_PMEM_ZSTD = 2, MP2_PMEM_LZ4 = 3 };
 /* OR'ed into compress: write the version 1 single-stream form instead (old readers). */
 enum { MP2_PMEM_SINGLE = 16 };
 /* Write an image whose PE p's memory is at base + p * stride (bytes of it), registers reg[r *
@@ -221,8 +229,8 @@ int trace_stream_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi
                             pmem_sink sink, void *ctx);
 /* Parse an image held in memory (path is used in messages only). */
 int pmem_parse(const uint8_t *file, size_t n, const char *path, mp2_pmem_image *img);
-/* Write an image atomically, chunked (MP2_PMEM_RAW, _ZLIB or _ZSTD; | MP2_PMEM_SINGLE for
- * the version 1 form).  Registers are written if img->regs. */
+/* Write an image atomically, chunked (MP2_PMEM_RAW, _ZLIB, _ZSTD or _LZ4; | MP2_PMEM_SINGLE
+ * for the version 1 form, which has no LZ4).  Registers are written if img->regs. */
 int pmem_write(const char *path, const mp2_pmem_image *img, int compress);
 void pmem_free(mp2_pmem_image *img);
 /* CRC-32 of an image's memory (what the .pmem directive records). */
