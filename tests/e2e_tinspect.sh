@@ -60,6 +60,13 @@ check "pmem exit 0" test $? -eq 0
 check "pmem: same content, either form" test "$(grep '^content:' "$tmp/pc")" = "$(grep '^content:' "$tmp/ps")"
 check "pmem: chunked form" grep -qx 'form: version 2, 13 chunks of 8 PEs, stored' "$tmp/pc"
 check "pmem: single form" grep -qx 'form: version 1, one stream, zlib' "$tmp/ps"
+"$BIN/tinspect" mkpmem "$tmp/l.pmem" --pes 100 --bytes 50 --fill random:3 --chunk-pes 8 --lz4 >/dev/null
+"$BIN/tinspect" pmem "$tmp/l.pmem" >"$tmp/pl"
+check "pmem: same content, LZ4" test "$(grep '^content:' "$tmp/pc")" = "$(grep '^content:' "$tmp/pl")"
+check "pmem: LZ4 form" grep -qx 'form: version 2, 13 chunks of 8 PEs, lz4' "$tmp/pl"
+"$BIN/tinspect" mkpmem "$tmp/x.pmem" --pes 4 --bytes 4 --lz4 --single 2>"$tmp/err"
+check "mkpmem --lz4 --single is bad input" test $? -eq 2
+check "mkpmem --lz4 --single says why" grep -q -- '--lz4 is of the chunked form only' "$tmp/err"
 "$BIN/tinspect" pmem "$tmp/nonesuch.pmem" 2>"$tmp/err"
 check "pmem of a missing file exits 2" test $? -eq 2
 

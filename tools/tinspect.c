@@ -84,8 +84,8 @@ static void usage(FILE *fp)
             "  imgdiff A.png B.png [--tol N]  compare two grey images: exit 0 if no pixel\n"
             "                               differs by more than N (default 1), else 1\n"
             "  isa [--markdown]             the instruction set reference (from isa.def)\n"
-            "  mkpmem OUT.pmem --pes P --bytes B [--fill zero|index|random:SEED] [--zlib]\n"
-            "       [--chunk-pes C] [--single]\n"
+            "  mkpmem OUT.pmem --pes P --bytes B [--fill zero|index|random:SEED]\n"
+            "       [--zlib | --lz4] [--chunk-pes C] [--single]\n"
             "                               write a PE memory image for a hand-written trace\n"
             "                               and print the .pmem directive that names it;\n"
             "                               chunked (C PEs per chunk, default about 4 MiB),\n"
@@ -473,7 +473,7 @@ static int cmd_mkpmem(int argc, char **argv)
 {
     const char *out = NULL, *fill = "zero";
     uint32_t pes = 0, bytes = 0, chunk = 0;
-    int zlib = 0, single = 0;
+    int codec = MP2_PMEM_RAW, single = 0;
     for (int i = 0; i < argc; i++) {
         const char *a = argv[i];
         if (strcmp(a, "--pes") == 0) {
@@ -485,7 +485,9 @@ static int cmd_mkpmem(int argc, char **argv)
         } else if (strcmp(a, "--fill") == 0 && i + 1 < argc) {
             fill = argv[++i];
         } else if (strcmp(a, "--zlib") == 0) {
-            zlib = 1;
+            codec = MP2_PMEM_ZLIB;
+        } else if (strcmp(a, "--lz4") == 0) {
+            codec = MP2_PMEM_LZ4;
         } else if (strcmp(a, "--single") == 0) {
             single = 1;
         } else if (strcmp(a, "--chunk-pes") == 0) {
@@ -502,15 +504,19 @@ static int cmd_mkpmem(int argc, char **argv)
         mp2_error("mkpmem: need OUT.pmem, --pes and --bytes (see tinspect --help)");
         return MP2_EXIT_INPUT;
     }
+    if (single && codec == MP2_PMEM_LZ4) {
+        mp2_error("mkpmem: --lz4 is of the chunked form only (not with --single)");
+        return MP2_EXIT_INPUT;
+    }
     mp2_pmem_image img = {pes, bytes, NULL, NULL, NULL};
     img.data = mp2_calloc((size_t)pes * bytes, 1);
     int rc = fill_image(&img, fill);
     if (rc == 0)
         rc = mp2_out_check(out);
     if (rc == 0 && single) {
-        rc = pmem_write(out, &img, zlib | MP2_PMEM_SINGLE);
+        rc = pmem_write(out, &img, codec | MP2_PMEM_SINGLE);
     } else if (rc == 0) {
-        pmem_writer *w = pmem_writer_open(out, pes, bytes, 0, zlib, chunk);
+        pmem_writer *w = pmem_writer_open(out, pes, bytes, 0, codec, chunk);
         rc = w ? pmem_writer_put(w, 0, pes, img.data, bytes, NULL, NULL, 0, 0) : -1;
         if (rc == 0)
             rc = pmem_writer_close(w, NULL);
