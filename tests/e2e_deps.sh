@@ -117,7 +117,7 @@ check "unknown check: exit 2 with the line" grep -q "^deps.sh: $tmp/bad.txt:1: u
 # the real list, no pkg-config module visible, not root: the library packages are named
 reset; idstub 1000; DEPS_LIST=tools/deps.txt deps test
 check "real list: exit 2" test "$rc" -eq 2
-check "real list: names the pkg-config packages" grep -qx "deps.sh: missing Debian packages; as root run: apt-get update && apt-get install -y --no-install-recommends libpng-dev zlib1g-dev libzstd-dev libisal-dev libcmocka-dev" "$tmp/out"
+check "real list: names the pkg-config packages" grep -qx "deps.sh: missing Debian packages; as root run: apt-get update && apt-get install -y --no-install-recommends libpng-dev zlib1g-dev libzstd-dev liblz4-dev libisal-dev libcmocka-dev" "$tmp/out"
 
 # make itself runs the check before building anything: exit 2 with the line, nothing built
 reset; rc=0
