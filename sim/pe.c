@@ -401,6 +401,14 @@ static inline uint32_t u32(float f)
 
 static inline int32_t i32(uint32_t u) { return (int32_t)u; }
 
+#if defined(__clang__)
+#define LANE_IVDEP _Pragma("clang loop vectorize(assume_safety)")
+#elif defined(__GNUC__)
+#define LANE_IVDEP _Pragma("GCC ivdep")
+#else
+#define LANE_IVDEP
+#endif
+
 /* The loop shared by every element-wise op: for each full sub-chunk of [p0, p1),
  * t[i] = EXPR with a = rA, b = rB (or the immediate), c = rC, p = the PE number; then blend
  * into rD.  PEs after the last full sub-chunk run the same expression one at a time. */
@@ -413,6 +421,21 @@ static inline int32_t i32(uint32_t u) { return (int32_t)u; }
     const uint32_t *C = pe_col(pe, in->a[3]);                                                 \
     (void)A, (void)in;                                                                        \
     uint32_t q0 = p0;                                                                         \
+    for (; all && q0 + CHUNK <= p1; q0 += CHUNK) {                                            \
+        const uint32_t *const Ac = A + q0;                                                    \
+        const uint32_t *const Bc = B + q0;                                                    \
+        const uint32_t *const Cc = C + q0;                                                    \
+        uint32_t *const Dc = D + q0;                                                          \
+        (void)Bc, (void)Cc;                                                                   \
+        LANE_IVDEP                                                                            \
+        for (uint32_t i = 0; i < CHUNK; i++) {                                                \
+            const uint32_t a = Ac[i];                                                         \
+            LOAD_B;                                                                           \
+            LOAD_C;                                                                           \
+            (void)a;                                                                          \
+            Dc[i] = (uint32_t)(EXPR);                                                         \
+        }                                                                                     \
+    }                                                                                         \
     for (; q0 + CHUNK <= p1; q0 += CHUNK) {                                                   \
         uint32_t t[CHUNK];                                                                    \
         const uint32_t *const Ac = A + q0;                                                    \
