@@ -401,9 +401,10 @@ static inline uint32_t u32(float f)
 
 static inline int32_t i32(uint32_t u) { return (int32_t)u; }
 
-#if defined(__clang__)
-#define LANE_IVDEP _Pragma("clang loop vectorize(assume_safety)")
-#elif defined(__GNUC__)
+/* GCC: the loop carries no dependence (each PE reads and writes its own word only, so a
+ * destination that is also a source changes nothing); clang's hint warns where it cannot
+ * vectorize (the fuzz builds), so clang checks the overlap itself. */
+#if defined(__GNUC__) && !defined(__clang__)
 #define LANE_IVDEP _Pragma("GCC ivdep")
 #else
 #define LANE_IVDEP
