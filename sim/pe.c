@@ -365,20 +365,10 @@ const uint8_t *pe_active(mp2_pe *pe)
 
 /* dst[i] = active ? t[i] : dst[i] for one full sub-chunk (a constant trip count, so the
  * compiler vectorizes it under -O2's cheap cost model). */
-static inline __attribute__((always_inline)) void blend(uint32_t *restrict dst, const uint32_t *restrict t,
-                         const uint32_t *restrict m, int all)
+static inline __attribute__((always_inline)) void blend(uint32_t *restrict dst,
+                                                        const uint32_t *restrict t,
+                                                        const uint32_t *restrict m)
 {
-    if (all) {
-        /* straight-line vector moves: the compiler turns a copy loop into a memcpy call,
-         * which costs more than the copy of 256 bytes */
-        typedef uint32_t vec8 __attribute__((vector_size(32), aligned(4), may_alias));
-        _Static_assert(CHUNK == 64, "blend copies 8 x 8 words");
-        vec8 *d8 = (vec8 *)dst;
-        const vec8 *t8 = (const vec8 *)t;
-        d8[0] = t8[0], d8[1] = t8[1], d8[2] = t8[2], d8[3] = t8[3];
-        d8[4] = t8[4], d8[5] = t8[5], d8[6] = t8[6], d8[7] = t8[7];
-        return;
-    }
     for (uint32_t i = 0; i < CHUNK; i++) {
         const uint32_t k = m[i];
         dst[i] = (t[i] & k) | (dst[i] & ~k);
@@ -410,9 +400,10 @@ static inline int32_t i32(uint32_t u) { return (int32_t)u; }
 #define LANE_IVDEP
 #endif
 
-/* The loop shared by every element-wise op: for each full sub-chunk of [p0, p1),
- * t[i] = EXPR with a = rA, b = rB (or the immediate), c = rC, p = the PE number; then blend
- * into rD.  PEs after the last full sub-chunk run the same expression one at a time. */
+/* The loop shared by every element-wise op: for each full sub-chunk of [p0, p1), EXPR with
+ * a = rA, b = rB (or the immediate), c = rC, p = the PE number; written straight into rD
+ * when every PE of the range is active, else into t[] and blended into rD under the E-bits.
+ * PEs after the last full sub-chunk run the same expression one at a time. */
 #define EW_LOOP(LOAD_B, LOAD_C, EXPR)                                                         \
     const mp2_insn *in = bent->in;                                                            \
     const int all = lx->nact == p1 - p0;                                                      \
@@ -450,7 +441,7 @@ static inline int32_t i32(uint32_t u) { return (int32_t)u; }
             (void)a;                                                                          \
             t[i] = (uint32_t)(EXPR);                                                          \
         }                                                                                     \
-        blend(D + q0, t, pe->mask + q0, all);                                                 \
+        blend(D + q0, t, pe->mask + q0);                                                      \
     }                                                                                         \
     for (; q0 < p1; q0++) {                                                                   \
         const uint32_t i = 0;                                                                 \
