@@ -400,6 +400,23 @@ static inline int32_t i32(uint32_t u) { return (int32_t)u; }
 #define LANE_IVDEP
 #endif
 
+/* One full sub-chunk at q0 of an element-wise op: OUT[i] = EXPR (EW_LOOP). */
+#define EW_CHUNK(OUT, LOAD_B, LOAD_C, EXPR)                                                   \
+    {                                                                                         \
+        const uint32_t *const Ac = A + q0;                                                    \
+        const uint32_t *const Bc = B + q0;                                                    \
+        const uint32_t *const Cc = C + q0;                                                    \
+        (void)Bc, (void)Cc;                                                                   \
+        LANE_IVDEP                                                                            \
+        for (uint32_t i = 0; i < CHUNK; i++) {                                                \
+            const uint32_t a = Ac[i];                                                         \
+            LOAD_B;                                                                           \
+            LOAD_C;                                                                           \
+            (void)a;                                                                          \
+            OUT[i] = (uint32_t)(EXPR);                                                        \
+        }                                                                                     \
+    }
+
 /* The loop shared by every element-wise op: for each full sub-chunk of [p0, p1), EXPR with
  * a = rA, b = rB (or the immediate), c = rC, p = the PE number; written straight into rD
  * when every PE of the range is active, else into t[] and blended into rD under the E-bits.
@@ -414,33 +431,12 @@ static inline int32_t i32(uint32_t u) { return (int32_t)u; }
     (void)A, (void)in;                                                                        \
     uint32_t q0 = p0;                                                                         \
     for (; all && q0 + CHUNK <= p1; q0 += CHUNK) {                                            \
-        const uint32_t *const Ac = A + q0;                                                    \
-        const uint32_t *const Bc = B + q0;                                                    \
-        const uint32_t *const Cc = C + q0;                                                    \
         uint32_t *const Dc = D + q0;                                                          \
-        (void)Bc, (void)Cc;                                                                   \
-        LANE_IVDEP                                                                            \
-        for (uint32_t i = 0; i < CHUNK; i++) {                                                \
-            const uint32_t a = Ac[i];                                                         \
-            LOAD_B;                                                                           \
-            LOAD_C;                                                                           \
-            (void)a;                                                                          \
-            Dc[i] = (uint32_t)(EXPR);                                                         \
-        }                                                                                     \
+        EW_CHUNK(Dc, LOAD_B, LOAD_C, EXPR)                                                    \
     }                                                                                         \
     for (; q0 + CHUNK <= p1; q0 += CHUNK) {                                                   \
         uint32_t t[CHUNK];                                                                    \
-        const uint32_t *const Ac = A + q0;                                                    \
-        const uint32_t *const Bc = B + q0;                                                    \
-        const uint32_t *const Cc = C + q0;                                                    \
-        (void)Bc, (void)Cc;                                                                   \
-        for (uint32_t i = 0; i < CHUNK; i++) {                                                \
-            const uint32_t a = Ac[i];                                                         \
-            LOAD_B;                                                                           \
-            LOAD_C;                                                                           \
-            (void)a;                                                                          \
-            t[i] = (uint32_t)(EXPR);                                                          \
-        }                                                                                     \
+        EW_CHUNK(t, LOAD_B, LOAD_C, EXPR)                                                     \
         blend(D + q0, t, pe->mask + q0);                                                      \
     }                                                                                         \
     for (; q0 < p1; q0++) {                                                                   \
