@@ -600,7 +600,7 @@ int eng_add(mp2_sim *s, const mp2_bent *bin, uint64_t cycles)
                 ins[nin++] = in->a[slot];
                 uni &= e->ust[in->a[slot]] != U_NONE;
             }
-            if (*k == 's' || *k == 'r' || *k == 'd' || *k == 'm')
+            if (isa_slot_kind(*k))
                 slot++;
         }
         if (uni) {

@@ -30,14 +30,14 @@ const char *const mp2_class_descs[CLASS_COUNT] = {
 const char *const mp2_dir_names[MP2_NDIRS] = {"n", "ne", "e", "se", "s", "sw", "w", "nw"};
 const char *const mp2_round_names[MP2_NMODES] = {"rn", "rz", "rd", "ru"};
 
-static int is_slot_kind(char k) { return k == 's' || k == 'r' || k == 'd' || k == 'm'; }
+int isa_slot_kind(char k) { return k == 's' || k == 'r' || k == 'd' || k == 'm'; }
 static int is_imm_kind(char k) { return k == 'i' || k == 'f' || k == 'l' || k == 'n'; }
 
 unsigned isa_nslots(mp2_opcode op)
 {
     unsigned n = 0;
     for (const char *f = mp2_ops[op].format; *f; f++)
-        n += is_slot_kind(*f) ? 1u : 0u;
+        n += isa_slot_kind(*f) ? 1u : 0u;
     return n;
 }
 
@@ -116,7 +116,7 @@ int isa_check(const mp2_insn *in)
         return -1;
     unsigned slot = 0;
     for (const char *f = mp2_ops[in->op].format; *f; f++) {
-        if (!is_slot_kind(*f))
+        if (!isa_slot_kind(*f))
             continue;
         if (in->a[slot] >= isa_slot_limit(*f))
             return -1;

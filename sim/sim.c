@@ -65,7 +65,7 @@ int sim_check_program(const mp2_machine *m, const mp2_program *p)
             if (*k == 'r' && in->a[slot] >= m->regs)
                 return mp2_error("%s:%u: %s uses r%u; machine %s has %u PE registers", f,
                                  line, mp2_ops[in->op].name, in->a[slot], m->name, m->regs);
-            if (*k == 's' || *k == 'r' || *k == 'd' || *k == 'm')
+            if (isa_slot_kind(*k))
                 slot++;
         }
         char ik = isa_imm_kind((mp2_opcode)in->op);
@@ -114,7 +114,7 @@ static unsigned program_regs(const mp2_program *p)
         for (const char *k = mp2_ops[in->op].format; *k; k++) {
             if (*k == 'r' && in->a[slot] + 1u > n)
                 n = in->a[slot] + 1u;
-            if (*k == 's' || *k == 'r' || *k == 'd' || *k == 'm')
+            if (isa_slot_kind(*k))
                 slot++;
         }
     }

@@ -85,6 +85,9 @@ int isa_lookup_round(const char *name, size_t len);
 int isa_is_plural(mp2_opcode op);
 /* Does the instruction wait for a result from the array (reductions)? */
 int isa_writes_acu(mp2_opcode op);
+/* Whether operand kind k of a format takes a slot of a[] ('s', 'r', 'd', 'm'; the others are
+ * the immediate). */
+int isa_slot_kind(char kind);
 /* Valid slot values for operand kind k ('s','r' -> 64, 'd' -> 8, 'm' -> 4). */
 unsigned isa_slot_limit(char kind);
 /* Check an instruction against its format (slot ranges, unused slots zero). 0 or -1. */

@@ -113,7 +113,7 @@ static void put(emit_t *e, mp2_opcode op, const char *format, const uint8_t a[4]
                 MP2_ASSERT(!"emit: unallocated register");
             }
         }
-        if (*f == 'r' || *f == 's' || *f == 'd' || *f == 'm')
+        if (isa_slot_kind(*f))
             in.a[slot] = a[slot], slot++;
     }
     in.imm = imm;
