@@ -828,8 +828,9 @@ static int gather_ok(const mp2_pe *pe)
 /* An indirect load of width 1 or 4 from uniform units (a table every PE holds alike, kept
  * once in the shadow) on PEs [p0, p1), eight PEs at a time: each lane's unit stride (0
  * uniform, MP2_UNIT materialised) gathered from the unit table (not when every unit between
- * the lowest and highest active address is uniform), then the values from the shadow; a byte comes from the aligned 32-bit word holding it, which never leaves its unit,
- * and a word that straddles two units is loaded one PE at a time.  At the first eight with
+ * the lowest and highest active address is uniform), then the values from the shadow; a byte
+ * comes from the aligned 32-bit word holding it, which never leaves its unit, and a word that
+ * straddles two units is loaded one PE at a time.  At the first eight with
  * a lane in a materialised unit it stops (before touching them) and returns their first
  * PE: one miss per PE in the host's memory, those the one-PE loop overlaps better than a
  * gather does.  Else it returns p1.  The same bytes as the one-PE loop, the same
@@ -854,8 +855,10 @@ __attribute__((target("avx2"))) static uint32_t gather_load(mp2_pe *pe, uint32_t
     uint32_t p = p0;
     for (; p + 8 <= p1; p += 8) {
         const __m256i m = _mm256_loadu_si256((const __m256i *)(const void *)(M + p));
-        const __m256i a = _mm256_add_epi32(_mm256_loadu_si256((const __m256i *)(const void *)(A + p)), vimm);
-        vlo = _mm256_min_epu32(vlo, _mm256_or_si256(a, _mm256_xor_si256(m, _mm256_set1_epi32(-1))));
+        const __m256i a =
+            _mm256_add_epi32(_mm256_loadu_si256((const __m256i *)(const void *)(A + p)), vimm);
+        const __m256i off = _mm256_xor_si256(m, _mm256_set1_epi32(-1)); /* inactive lanes */
+        vlo = _mm256_min_epu32(vlo, _mm256_or_si256(a, off));
         vhi = _mm256_max_epu32(vhi, _mm256_and_si256(a, m));
     }
     uint32_t los[8], his[8], lo = UINT32_MAX, hi = 0;
