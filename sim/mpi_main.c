@@ -45,14 +45,8 @@ static int agree_status(int status)
 }
 
 /* ---- the image's bytes of this rank's PEs into PE memory ----
- * trace_stream_pmem_range reads only the chunks of a chunked image that hold these PEs (a
- * single-stream image is decoded whole and the rest skipped); offsets are from the first
- * byte of this rank's first PE. */
-
-static void range_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
-{
-    pe_load_put(ctx, off, data, n);
-}
+ * sim_stream_image reads only the chunks of a chunked image that hold these PEs (a
+ * single-stream image is decoded whole and the rest skipped). */
 
 static int load_range(mp2_sim *s)
 {
@@ -61,12 +55,7 @@ static int load_range(mp2_sim *s)
         s->st.pmem_image_bytes = 0;
         return 0;
     }
-    pe_loader ld;
-    pe_load_begin(&ld, &s->pe, 0, s->pe.pes, p->pmem.bytes);
-    if (trace_stream_pmem_range(p, s->pe.base, s->pe.base + s->pe.pes, range_sink, &ld) != 0)
-        return -1;
-    s->st.pmem_image_bytes = p->pmem.bytes;
-    return 0;
+    return sim_stream_image(s);
 }
 
 /* ---- the machine's numbers from the ranks' PEs ---- */

@@ -227,39 +227,84 @@ static void load_piece(pe_loader *ld, uint32_t p, uint32_t a, const uint8_t *d, 
     memcpy(pe_byte(pe, p, a), d, n);
 }
 
-/* PEs [p, p + np), whole, their bytes PE-major at data, unit by unit: each unit's pieces of
- * those PEs in PE order, as load_piece would take them.  What a unit ends as depends only on
- * its own pieces in PE order, so this is the PE-major result; but a materialised unit's
- * pieces go to one run of its slab, and a uniform one is compared with its shadow in one
- * loop. */
-static void load_pes(pe_loader *ld, uint32_t p, uint32_t np, const uint8_t *data)
+/* Bytes [a, a + k) (within one unit) of PEs [p, p + np), PE p + i's at d + i * stride, in PE
+ * order, as load_piece would take them; but a materialised unit's pieces go to one run of its
+ * slab, and a uniform one is compared with its shadow in one loop. */
+static void load_unit(pe_loader *ld, uint32_t p, uint32_t np, uint32_t a, uint32_t k,
+                      const uint8_t *d, size_t stride)
 {
     mp2_pe *pe = ld->pe;
-    const uint32_t bytes = ld->bytes;
-    for (uint32_t a = 0; a < bytes; a += MP2_UNIT) {
-        const uint32_t k = bytes - a < MP2_UNIT ? bytes - a : MP2_UNIT, u = a >> MP2_UNIT_SHIFT;
-        const uint8_t *d = data + a;
-        uint32_t i = 0;
-        if (pe_uniform_unit(pe, u)) {
-            uint8_t *sh = pe->shadow + a;
-            if (ld->define && p == ld->lo) {
-                memcpy(sh, d, k);
-                i = 1;
-            }
-            while (i < np && same_piece(sh, d + (size_t)i * bytes, k))
-                i++;
-            if (i == np)
-                continue;
-            pe_materialise(pe, u);
+    const uint32_t u = a >> MP2_UNIT_SHIFT;
+    uint32_t i = 0;
+    if (pe_uniform_unit(pe, u)) {
+        uint8_t *sh = pe->shadow + a;
+        if (ld->define && p == ld->lo) {
+            memcpy(sh, d, k);
+            i = 1;
         }
-        uint8_t *q = pe_byte(pe, p + i, a); /* PE p + i + 1's bytes follow a unit later */
-        if (k == MP2_UNIT)
-            for (; i < np; i++, q += MP2_UNIT)
-                memcpy(q, d + (size_t)i * bytes, MP2_UNIT);
-        else
-            for (; i < np; i++, q += MP2_UNIT)
-                memcpy(q, d + (size_t)i * bytes, k);
+        while (i < np && same_piece(sh, d + (size_t)i * stride, k))
+            i++;
+        if (i == np)
+            return;
+        pe_materialise(pe, u);
     }
+    uint8_t *q = pe_byte(pe, p + i, a); /* PE p + i + 1's bytes follow a unit later */
+    if (k == MP2_UNIT)
+        for (; i < np; i++, q += MP2_UNIT)
+            memcpy(q, d + (size_t)i * stride, MP2_UNIT);
+    else
+        for (; i < np; i++, q += MP2_UNIT)
+            memcpy(q, d + (size_t)i * stride, k);
+}
+
+/* PEs [p, p + np), whole, their bytes PE-major at data, unit by unit.  What a unit ends as
+ * depends only on its own pieces in PE order, so this is the PE-major result. */
+static void load_pes(pe_loader *ld, uint32_t p, uint32_t np, const uint8_t *data)
+{
+    const uint32_t bytes = ld->bytes;
+    for (uint32_t a = 0; a < bytes; a += MP2_UNIT)
+        load_unit(ld, p, np, a, bytes - a < MP2_UNIT ? bytes - a : MP2_UNIT, data + a, bytes);
+}
+
+/* The pieces of bytes [a, a + w) of PEs [p, p + n) (p from ld->lo) in units, d + i * stride
+ * PE p + i's (stride 0: the same bytes on every PE). */
+static void load_span(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, uint32_t w,
+                      const uint8_t *d, size_t stride)
+{
+    MP2_ASSERT((uint64_t)a + w <= ld->bytes && (uint64_t)p + n <= ld->hi - ld->lo);
+    for (uint32_t at = a; at < a + w;) {
+        uint32_t k = MP2_UNIT - (at & (MP2_UNIT - 1));
+        k = k < a + w - at ? k : a + w - at;
+        load_unit(ld, ld->lo + p, n, at, k, d + (at - a), stride);
+        at += k;
+    }
+}
+
+void pe_load_same(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, const uint8_t *v,
+                  uint32_t w)
+{
+    load_span(ld, p, n, a, w, v, 0);
+}
+
+void pe_load_column(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, const uint8_t *d,
+                    uint32_t w)
+{
+    load_span(ld, p, n, a, w, d, w);
+}
+
+uint8_t *pe_load_place(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
+{
+    mp2_pe *pe = ld->pe;
+    const uint32_t u = a >> MP2_UNIT_SHIFT;
+    MP2_ASSERT((uint64_t)a + w <= ld->bytes && (uint64_t)p + n <= ld->hi - ld->lo);
+    if (w != MP2_UNIT || (a & (MP2_UNIT - 1)))
+        return NULL;
+    if (pe_uniform_unit(pe, u)) {
+        if (ld->define && p == 0)
+            return NULL; /* its first PE's bytes define the shadow first (pe_load_column) */
+        pe_materialise(pe, u);
+    }
+    return pe_byte(pe, ld->lo + p, a);
 }
 
 void pe_load_put(pe_loader *ld, size_t off, const uint8_t *data, size_t n)

@@ -309,7 +309,8 @@ static int chunked_open(const psrc *s, const char *path, chunked *c)
     c->crc_mem = rd32(h + 32);
     uint64_t ioff = rd64(h + 40);
     const uint32_t codecs = c->flags & (MP2_PMEM_F_ZLIB | MP2_PMEM_F_ZSTD | MP2_PMEM_F_LZ4);
-    if (c->flags & ~(uint32_t)(MP2_PMEM_F_REGS | codecs) || (codecs & (codecs - 1)))
+    if (c->flags & ~(uint32_t)(MP2_PMEM_F_REGS | MP2_PMEM_F_COLS | codecs) ||
+        (codecs & (codecs - 1)) || ((c->flags & MP2_PMEM_F_COLS) && codecs != MP2_PMEM_F_LZ4))
         return mp2_error("%s: unknown flags 0x%x", path, c->flags);
     /* no memory at all is allowed with registers: the dump of a program that used none */
     if (c->pes == 0 || (c->bytes == 0 && !(c->flags & MP2_PMEM_F_REGS)) ||
@@ -368,20 +369,183 @@ static int chunked_open(const psrc *s, const char *path, chunked *c)
     return 0;
 }
 
+/* ---- the column form ---- */
+
+static uint32_t col_units(uint32_t bytes)
+{
+    return (uint32_t)(((uint64_t)bytes + MP2_PMEM_COL - 1) / MP2_PMEM_COL);
+}
+
+/* Bytes of unit u. */
+static uint32_t col_width(uint32_t bytes, uint32_t u)
+{
+    const uint32_t a = u * MP2_PMEM_COL;
+    return bytes - a < MP2_PMEM_COL ? bytes - a : MP2_PMEM_COL;
+}
+
+/* Bytes of a column chunk's kinds, padded. */
+static size_t col_table(uint32_t units)
+{
+    return ((size_t)units + 3) / 4 * 4;
+}
+
+/* Scratch space a column reader needs: one column of a whole chunk, or its registers. */
+static size_t col_scratch(const chunked *c)
+{
+    const size_t col = (size_t)c->cpes * MP2_PMEM_COL;
+    const size_t regs = (c->flags & MP2_PMEM_F_REGS) ? (size_t)c->cpes * MP2_NREGS * 4 : 0;
+    return col > regs ? col : regs;
+}
+
+static int chunk_corrupt(const char *path, uint32_t k, uint32_t lo, uint32_t n, const char *why)
+{
+    return mp2_error("%s: chunk %u (PEs %u..%u): corrupt compressed data (%s)", path, k, lo,
+                     lo + n - 1, why);
+}
+
+/* One LZ4 block of st bytes at src into exactly raw bytes at out; NULL or what is wrong. */
+static const char *lz4_block(const uint8_t *src, uint64_t st, uint8_t *out, size_t raw)
+{
+    /* raw <= MAX_CHUNK fits an int (chunked_open); st may not */
+    const int r = st > INT32_MAX ? -1
+                                 : LZ4_decompress_safe((const char *)src, (char *)out, (int)st,
+                                                       (int)raw);
+    return r < 0 ? "malformed LZ4 block" : (size_t)r != raw ? "wrong length" : NULL;
+}
+
+/* Chunk k of an image in columns, its st stored bytes at src: each unit of its PEs in
+ * [lo, hi) handed to u (PE indices from lo), in unit order; its registers decoded into regs
+ * (NULL: scratch, only checked); its CRC checked.  scratch: col_scratch bytes.  The whole
+ * chunk is decoded and checked even when only some of its PEs are wanted. */
+static int cols_chunk(const char *path, const chunked *c, uint32_t k, const uint8_t *src,
+                      size_t st, uint32_t lo, uint32_t hi, const pmem_units *u,
+                      uint8_t *scratch, uint8_t *regs)
+{
+    const uint32_t n = chunk_count(c, k), c0 = k * c->cpes, units = col_units(c->bytes);
+    const uint32_t a = lo > c0 ? lo : c0, b = hi < c0 + n ? hi : c0 + n;
+    const int whole = a == c0 && b == c0 + n, has_regs = (c->flags & MP2_PMEM_F_REGS) != 0;
+    const size_t tab = col_table(units);
+    if (st < tab)
+        return chunk_corrupt(path, k, c0, n, "column table cut short");
+    size_t ncols = 0, same = 0;
+    for (uint32_t v = 0; v < units; v++) {
+        if (src[v] > 1)
+            return chunk_corrupt(path, k, c0, n, "unknown unit kind");
+        ncols += src[v];
+        same += src[v] ? 0 : col_width(c->bytes, v);
+    }
+    const size_t head = tab + 4 * (ncols + (size_t)has_regs);
+    uint64_t blocks = 0;
+    if (st >= head)
+        for (size_t i = 0; i < ncols + (size_t)has_regs; i++)
+            blocks += rd32(src + tab + 4 * i);
+    if (st < head || (uint64_t)head + same + blocks != st)
+        return chunk_corrupt(path, k, c0, n, "column sizes do not add up");
+    uint32_t crc = mp2_crc32_more(0, src, units);
+    const uint8_t *sv = src + head, *bp = sv + same;
+    const char *why = NULL;
+    size_t bi = 0;
+    for (uint32_t v = 0; v < units && !why; v++) {
+        const uint32_t w = col_width(c->bytes, v);
+        if (!src[v]) {
+            crc = mp2_crc32_more(crc, sv, w);
+            if (a < b)
+                u->same(u->ctx, a - lo, b - a, v, sv, w);
+            sv += w;
+            continue;
+        }
+        const uint32_t sz = rd32(src + tab + 4 * bi++);
+        uint8_t *dst = whole && u->place ? u->place(u->ctx, a - lo, n, v, w) : NULL;
+        uint8_t *out = dst ? dst : scratch;
+        why = lz4_block(bp, sz, out, (size_t)n * w);
+        if (why)
+            break;
+        crc = mp2_crc32_more(crc, out, (size_t)n * w);
+        if (!dst && a < b)
+            u->col(u->ctx, a - lo, b - a, v, out + (size_t)(a - c0) * w, w);
+        bp += sz;
+    }
+    if (!why && has_regs) {
+        uint8_t *out = regs ? regs : scratch;
+        why = lz4_block(bp, rd32(src + tab + 4 * bi), out, (size_t)n * MP2_NREGS * 4);
+        if (!why)
+            crc = mp2_crc32_more(crc, out, (size_t)n * MP2_NREGS * 4);
+    }
+    if (why)
+        return chunk_corrupt(path, k, c0, n, why);
+    const uint8_t *e = c->index + (size_t)k * MP2_PMEM2_ENTRY;
+    if (crc != rd32(e + 16))
+        return mp2_error("%s: chunk %u (PEs %u..%u): checksum mismatch: data has CRC-32 "
+                         "0x%08x, index says 0x%08x", path, k, c0, c0 + n - 1, crc,
+                         rd32(e + 16));
+    return 0;
+}
+
+/* A chunk in columns put back PE-major: PE i's memory at out + i * bytes. */
+typedef struct transposed {
+    uint8_t *out;
+    uint32_t bytes;
+} transposed;
+
+static void tr_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v, uint32_t w)
+{
+    const transposed *t = ctx;
+    for (uint32_t i = p; i < p + n; i++)
+        memcpy(t->out + (size_t)i * t->bytes + (size_t)u * MP2_PMEM_COL, v, w);
+}
+
+static void tr_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d, uint32_t w)
+{
+    const transposed *t = ctx;
+    for (uint32_t i = 0; i < n; i++)
+        memcpy(t->out + (size_t)(p + i) * t->bytes + (size_t)u * MP2_PMEM_COL,
+               d + (size_t)i * w, w);
+}
+
 /* Decode chunk k into out (chunk_raw_bytes of it), checking its CRC; in is scratch space of
- * max_stored bytes (unused when the image is held in memory).  *crc_mem: the CRC-32 of its
+ * max_stored bytes (unused when the image is held in memory), cs col_scratch bytes (for an
+ * image in columns).  *crc_mem: the CRC-32 of its
  * memory part (what the whole-image CRC is combined from). */
-static int chunk_decode(const psrc *s, const char *path, const chunked *c, uint32_t k,
-                        uint8_t *out, uint8_t *in, uint32_t *crc_mem, ZSTD_DCtx *zd)
+/* Chunk k's stored bytes: in the image held in memory, or read into in. */
+static const uint8_t *chunk_stored(const psrc *s, const char *path, const chunked *c,
+                                   uint32_t k, uint8_t *in, size_t *st)
 {
     const uint8_t *e = c->index + (size_t)k * MP2_PMEM2_ENTRY;
     uint64_t off = rd64(e);
-    size_t st = (size_t)rd64(e + 8);
+    *st = (size_t)rd64(e + 8);
+    if (s->mem)
+        return s->mem + off;
+    if (src_read(s, off, in, *st) == 0)
+        return in;
+    uint32_t n = chunk_count(c, k), lo = k * c->cpes;
+    mp2_error("%s: chunk %u (PEs %u..%u): read error", path, k, lo, lo + n - 1);
+    return NULL;
+}
+
+static int chunk_decode(const psrc *s, const char *path, const chunked *c, uint32_t k,
+                        uint8_t *out, uint8_t *in, uint8_t *cs, uint32_t *crc_mem,
+                        ZSTD_DCtx *zd)
+{
+    const uint8_t *e = c->index + (size_t)k * MP2_PMEM2_ENTRY;
+    size_t st;
     uint32_t n = chunk_count(c, k), lo = k * c->cpes;
     size_t raw = chunk_raw_bytes(n, c->bytes, c->flags);
-    const uint8_t *src = s->mem ? s->mem + off : in;
-    if (!s->mem && src_read(s, off, in, st) != 0)
-        return mp2_error("%s: chunk %u (PEs %u..%u): read error", path, k, lo, lo + n - 1);
+    const uint8_t *src = chunk_stored(s, path, c, k, in, &st);
+    if (!src)
+        return -1;
+    const size_t mem = (size_t)n * c->bytes;
+    if (c->flags & MP2_PMEM_F_COLS) {
+        transposed t = {out, c->bytes};
+        const pmem_units tu = {&t, NULL, tr_same, NULL, tr_col};
+        if (cols_chunk(path, c, k, src, st, lo, lo + n, &tu, cs, out + mem) != 0)
+            return -1;
+        *crc_mem = mp2_crc32_more(0, out, mem);
+        if (*crc_mem != rd32(e + 20))
+            return mp2_error("%s: chunk %u (PEs %u..%u): checksum mismatch: memory has CRC-32 "
+                             "0x%08x, index says 0x%08x", path, k, lo, lo + n - 1, *crc_mem,
+                             rd32(e + 20));
+        return 0;
+    }
     const char *why = NULL;
     if (c->flags & MP2_PMEM_F_ZLIB) {
         z_stream z;
@@ -406,22 +570,13 @@ static int chunk_decode(const psrc *s, const char *path, const chunked *c, uint3
         else if (r != raw)
             why = "wrong length";
     } else if (c->flags & MP2_PMEM_F_LZ4) {
-        /* raw <= MAX_CHUNK fits an int (chunked_open); st may not */
-        const int r = st > INT32_MAX ? -1
-                                     : LZ4_decompress_safe((const char *)src, (char *)out,
-                                                           (int)st, (int)raw);
-        if (r < 0)
-            why = "malformed LZ4 block";
-        else if ((size_t)r != raw)
-            why = "wrong length";
+        why = lz4_block(src, st, out, raw);
     } else {
         memcpy(out, src, raw);
     }
     if (why)
-        return mp2_error("%s: chunk %u (PEs %u..%u): corrupt compressed data (%s)", path, k, lo,
-                         lo + n - 1, why);
+        return chunk_corrupt(path, k, lo, n, why);
     /* one pass: the memory part's CRC, then on over the registers to the chunk's */
-    const size_t mem = (size_t)n * c->bytes;
     const uint32_t cm = mp2_crc32_more(0, out, mem);
     uint32_t crc = mp2_crc32_more(cm, out + mem, raw - mem);
     *crc_mem = cm;
@@ -444,12 +599,13 @@ static int chunked_read(const psrc *s, const char *path, const chunked *c, uint3
 {
     uint8_t *out = mp2_malloc(chunk_raw_bytes(c->cpes, c->bytes, c->flags));
     uint8_t *in = s->mem ? NULL : mp2_malloc(c->max_stored ? c->max_stored : 1);
+    uint8_t *cs = (c->flags & MP2_PMEM_F_COLS) ? mp2_malloc(col_scratch(c)) : NULL;
     uLong crc = 0;
     ZSTD_DCtx *zd = (c->flags & MP2_PMEM_F_ZSTD) ? ZSTD_createDCtx() : NULL;
     int rc = 0;
     for (uint32_t k = lo / c->cpes; rc == 0 && k < c->nchunks && k * c->cpes < hi; k++) {
         uint32_t cm = 0;
-        rc = chunk_decode(s, path, c, k, out, in, &cm, zd);
+        rc = chunk_decode(s, path, c, k, out, in, cs, &cm, zd);
         if (rc == 0) {
             uint32_t n = chunk_count(c, k);
             crc = crc32_combine(crc, cm, (z_off_t)((size_t)n * c->bytes));
@@ -463,6 +619,31 @@ static int chunked_read(const psrc *s, const char *path, const chunked *c, uint3
     ZSTD_freeDCtx(zd);
     free(out);
     free(in);
+    free(cs);
+    return rc;
+}
+
+/* An image in columns, PEs [lo, hi), unit by unit to u (chunked_read's checks: each chunk's
+ * CRC; on a whole read the header's CRC against the chunks' memory CRCs in the index). */
+static int cols_read(const psrc *s, const char *path, const chunked *c, uint32_t lo,
+                     uint32_t hi, const pmem_units *u)
+{
+    uint8_t *in = s->mem ? NULL : mp2_malloc(c->max_stored ? c->max_stored : 1);
+    uint8_t *cs = mp2_malloc(col_scratch(c));
+    uLong crc = 0;
+    int rc = 0;
+    for (uint32_t k = lo / c->cpes; rc == 0 && k < c->nchunks && k * c->cpes < hi; k++) {
+        size_t st;
+        const uint8_t *src = chunk_stored(s, path, c, k, in, &st);
+        rc = src ? cols_chunk(path, c, k, src, st, lo, hi, u, cs, NULL) : -1;
+        crc = crc32_combine(crc, rd32(c->index + (size_t)k * MP2_PMEM2_ENTRY + 20),
+                            (z_off_t)((size_t)chunk_count(c, k) * c->bytes));
+    }
+    if (rc == 0 && lo == 0 && hi == c->pes && (uint32_t)crc != c->crc_mem)
+        rc = mp2_error("%s: checksum mismatch: the chunks' memory has CRC-32 0x%08x, header "
+                       "says 0x%08x", path, (uint32_t)crc, c->crc_mem);
+    free(in);
+    free(cs);
     return rc;
 }
 
@@ -474,6 +655,7 @@ struct pmem_writer {
     uint32_t pes, bytes, cpes, nchunks, next, k;
     int regs, codec;
     uint8_t *chunk;  /* the chunk being filled: memory of cpes PEs, then their registers */
+    uint8_t *col;    /* columns: one unit of the chunk's PEs, gathered */
     uint8_t *cbuf;   /* compressed */
     size_t ccap;
     uint8_t *index;
@@ -492,6 +674,7 @@ void pmem_writer_abort(pmem_writer *w)
         ZSTD_freeCCtx(w->zc);
     free(w->path);
     free(w->chunk);
+    free(w->col);
     free(w->cbuf);
     free(w->index);
     free(w);
@@ -520,7 +703,7 @@ pmem_writer *pmem_writer_open(const char *path, uint32_t pes, uint32_t bytes, in
         return NULL;
     }
     if (compress != MP2_PMEM_RAW && compress != MP2_PMEM_ZLIB && compress != MP2_PMEM_ZSTD &&
-        compress != MP2_PMEM_LZ4) {
+        compress != MP2_PMEM_LZ4 && compress != MP2_PMEM_COLS) {
         mp2_error("%s: unknown compression %d", path, compress);
         return NULL;
     }
@@ -555,6 +738,14 @@ pmem_writer *pmem_writer_open(const char *path, uint32_t pes, uint32_t bytes, in
               : compress == MP2_PMEM_ZLIB ? (size_t)compressBound((uLong)raw)
               : compress == MP2_PMEM_LZ4  ? (size_t)LZ4_compressBound((int)raw)
                                           : 0;
+    if (compress == MP2_PMEM_COLS) {
+        /* the table, every unit's bytes once, every unit a column at worst, the registers */
+        const uint32_t units = col_units(bytes);
+        w->ccap = col_table(units) + 4 * ((size_t)units + 1) + bytes +
+                  (size_t)units * (size_t)LZ4_compressBound((int)(chunk_pes * MP2_PMEM_COL)) +
+                  (regs ? (size_t)LZ4_compressBound((int)(chunk_pes * MP2_NREGS * 4)) : 0);
+        w->col = mp2_malloc((size_t)chunk_pes * MP2_PMEM_COL);
+    }
     w->cbuf = w->ccap ? mp2_malloc(w->ccap) : NULL;
     w->index = mp2_calloc((size_t)w->nchunks * MP2_PMEM2_ENTRY + MP2_NREGS * 4 + 4, 1);
     w->at = MP2_PMEM2_HEADER;
@@ -583,6 +774,67 @@ uint32_t pmem_writer_crc(const pmem_writer *w)
     return (uint32_t)w->crc_mem;
 }
 
+/* One LZ4 block of n bytes at src to w->cbuf + *at; -1 if it does not fit. */
+static int lz4_put(pmem_writer *w, const uint8_t *src, size_t n, size_t *at, uint32_t *size)
+{
+    const int r = LZ4_compress_fast((const char *)src, (char *)w->cbuf + *at, (int)n,
+                                    (int)(w->ccap - *at), LZ4_ACCEL);
+    if (r <= 0)
+        return mp2_error("%s: LZ4 compression failed", w->path);
+    *size = (uint32_t)r;
+    *at += (size_t)r;
+    return 0;
+}
+
+/* The chunk of n PEs (memory PE-major in w->chunk, registers after it) in columns, into
+ * w->cbuf: *st bytes, *crc the chunk's CRC (the layout in mp2/trace.h). */
+static int cols_flush(pmem_writer *w, uint32_t n, size_t *st, uint32_t *crc)
+{
+    const uint32_t units = col_units(w->bytes);
+    const size_t tab = col_table(units);
+    uint8_t *o = w->cbuf;
+    size_t ncols = 0, same = 0;
+    memset(o, 0, tab);
+    for (uint32_t v = 0; v < units; v++) {
+        const uint32_t wd = col_width(w->bytes, v);
+        const uint8_t *p0 = w->chunk + (size_t)v * MP2_PMEM_COL;
+        for (uint32_t i = 1; i < n && !o[v]; i++)
+            o[v] = memcmp(p0 + (size_t)i * w->bytes, p0, wd) != 0;
+        ncols += o[v];
+        same += o[v] ? 0 : wd;
+    }
+    size_t sizes = tab, sv = tab + 4 * (ncols + (size_t)w->regs), at = sv + same;
+    *crc = mp2_crc32_more(0, o, units);
+    for (uint32_t v = 0; v < units; v++) {
+        const uint32_t wd = col_width(w->bytes, v);
+        const uint8_t *p0 = w->chunk + (size_t)v * MP2_PMEM_COL;
+        if (!o[v]) {
+            memcpy(o + sv, p0, wd);
+            *crc = mp2_crc32_more(*crc, p0, wd);
+            sv += wd;
+            continue;
+        }
+        for (uint32_t i = 0; i < n; i++)
+            memcpy(w->col + (size_t)i * wd, p0 + (size_t)i * w->bytes, wd);
+        *crc = mp2_crc32_more(*crc, w->col, (size_t)n * wd);
+        uint32_t size = 0;
+        if (lz4_put(w, w->col, (size_t)n * wd, &at, &size) != 0)
+            return -1;
+        wr32(o + sizes, size);
+        sizes += 4;
+    }
+    if (w->regs) {
+        const uint8_t *r = w->chunk + (size_t)n * w->bytes;
+        *crc = mp2_crc32_more(*crc, r, (size_t)n * MP2_NREGS * 4);
+        uint32_t size = 0;
+        if (lz4_put(w, r, (size_t)n * MP2_NREGS * 4, &at, &size) != 0)
+            return -1;
+        wr32(o + sizes, size);
+    }
+    *st = at;
+    return 0;
+}
+
 /* Compress and write the chunk holding PEs [k cpes, next). */
 static int writer_flush(pmem_writer *w)
 {
@@ -594,7 +846,13 @@ static int writer_flush(pmem_writer *w)
                 (size_t)n * MP2_NREGS * 4);
     const uint8_t *out = w->chunk;
     size_t st = raw;
-    if (w->codec == MP2_PMEM_ZLIB) {
+    uint32_t crc = 0, crc_mem = 0;
+    if (w->codec == MP2_PMEM_COLS) {
+        if (cols_flush(w, n, &st, &crc) != 0)
+            return -1;
+        out = w->cbuf;
+        crc_mem = mp2_crc32_more(0, w->chunk, mem);
+    } else if (w->codec == MP2_PMEM_ZLIB) {
         uLongf len = (uLongf)w->ccap;
         if (compress2(w->cbuf, &len, w->chunk, (uLong)raw, 6) != Z_OK)
             return mp2_error("%s: zlib compression failed", w->path);
@@ -607,19 +865,22 @@ static int writer_flush(pmem_writer *w)
         out = w->cbuf;
         st = r;
     } else if (w->codec == MP2_PMEM_LZ4) {
-        const int r = LZ4_compress_fast((const char *)w->chunk, (char *)w->cbuf, (int)raw,
-                                        (int)w->ccap, LZ4_ACCEL);
-        if (r <= 0)
-            return mp2_error("%s: LZ4 compression failed", w->path);
+        size_t at = 0;
+        uint32_t size = 0;
+        if (lz4_put(w, w->chunk, raw, &at, &size) != 0)
+            return -1;
         out = w->cbuf;
-        st = (size_t)r;
+        st = size;
     }
+    if (w->codec != MP2_PMEM_COLS)
+        crc = mp2_crc32_more(0, w->chunk, raw);
     if (fwrite(out, 1, st, w->o.fp) != st)
         return mp2_error("%s: write failed", w->path);
     uint8_t *e = w->index + (size_t)w->k * MP2_PMEM2_ENTRY;
     wr64(e, w->at);
     wr64(e + 8, st);
-    wr32(e + 16, mp2_crc32_more(0, w->chunk, raw));
+    wr32(e + 16, crc);
+    wr32(e + 20, crc_mem);
     w->at += st;
     w->k++;
     return 0;
@@ -692,6 +953,7 @@ int pmem_writer_close(pmem_writer *w, const uint32_t *acu)
     wr32(hdr + 20, (w->codec == MP2_PMEM_ZLIB ? MP2_PMEM_F_ZLIB : 0u) |
                        (w->codec == MP2_PMEM_ZSTD ? MP2_PMEM_F_ZSTD : 0u) |
                        (w->codec == MP2_PMEM_LZ4 ? MP2_PMEM_F_LZ4 : 0u) |
+                       (w->codec == MP2_PMEM_COLS ? MP2_PMEM_F_LZ4 | MP2_PMEM_F_COLS : 0u) |
                        (w->regs ? MP2_PMEM_F_REGS : 0u));
     wr32(hdr + 24, w->cpes);
     wr32(hdr + 28, w->nchunks);
@@ -1085,9 +1347,9 @@ static int check_directive(const mp2_program *p, const char *path, uint32_t pes,
 }
 
 /* A chunked image: its header against the directive first, then only the chunks covering
- * [lo, hi), read from the file. */
+ * [lo, hi), read from the file; an image in columns unit by unit to units if given. */
 static int read_chunked(const mp2_program *p, const char *path, FILE *fp, uint32_t lo,
-                        uint32_t hi, ranged *r)
+                        uint32_t hi, ranged *r, const pmem_units *units)
 {
     psrc src = {NULL, fp, 0};
     if (fseeko(fp, 0, SEEK_END) != 0)
@@ -1105,7 +1367,9 @@ static int read_chunked(const mp2_program *p, const char *path, FILE *fp, uint32
     rc = check_directive(p, path, ck.pes, ck.bytes, ck.crc_mem);
     if (rc == 0) {
         directive_context(p);
-        rc = chunked_read(&src, path, &ck, lo, hi, ranged_chunk, r);
+        rc = units && (ck.flags & MP2_PMEM_F_COLS)
+                 ? cols_read(&src, path, &ck, lo, hi, units)
+                 : chunked_read(&src, path, &ck, lo, hi, ranged_chunk, r);
         mp2_error_context(NULL);
     }
     free(ck.index);
@@ -1113,7 +1377,7 @@ static int read_chunked(const mp2_program *p, const char *path, FILE *fp, uint32
 }
 
 static int load_checked(const mp2_program *p, uint32_t lo, uint32_t hi, pmem_sink sink,
-                        pmem_place place, void *ctx)
+                        pmem_place place, void *ctx, const pmem_units *units)
 {
     if (!p->pmem.present)
         return mp2_error("%s: no .pmem directive", p->path);
@@ -1130,7 +1394,7 @@ static int load_checked(const mp2_program *p, uint32_t lo, uint32_t hi, pmem_sin
                        file_version(head, sizeof head) == MP2_PMEM_VERSION_CHUNKED;
     int rc;
     if (chunked_form) {
-        rc = read_chunked(p, path, fp, lo, hi, &r);
+        rc = read_chunked(p, path, fp, lo, hi, &r, units);
         fclose(fp);
         free(path);
         return rc;
@@ -1162,24 +1426,30 @@ static int load_checked(const mp2_program *p, uint32_t lo, uint32_t hi, pmem_sin
 
 int trace_stream_pmem(const mp2_program *p, pmem_sink sink, void *ctx)
 {
-    return load_checked(p, 0, p->pmem.present ? p->pmem.pes : 1, sink, NULL, ctx);
+    return load_checked(p, 0, p->pmem.present ? p->pmem.pes : 1, sink, NULL, ctx, NULL);
 }
 
 int trace_place_pmem(const mp2_program *p, pmem_place place, void *ctx)
 {
-    return load_checked(p, 0, p->pmem.present ? p->pmem.pes : 1, NULL, place, ctx);
+    return load_checked(p, 0, p->pmem.present ? p->pmem.pes : 1, NULL, place, ctx, NULL);
 }
 
 int trace_place_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
                            pmem_place place, void *ctx)
 {
-    return load_checked(p, pe_lo, pe_hi, NULL, place, ctx);
+    return load_checked(p, pe_lo, pe_hi, NULL, place, ctx, NULL);
 }
 
 int trace_stream_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
                             pmem_sink sink, void *ctx)
 {
-    return load_checked(p, pe_lo, pe_hi, sink, NULL, ctx);
+    return load_checked(p, pe_lo, pe_hi, sink, NULL, ctx, NULL);
+}
+
+int trace_load_pmem_units(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
+                          const pmem_units *units)
+{
+    return load_checked(p, pe_lo, pe_hi, units->sink, NULL, units->ctx, units);
 }
 
 char *trace_resolve(const mp2_program *p, const char *file)

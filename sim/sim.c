@@ -82,19 +82,39 @@ int sim_check_program(const mp2_machine *m, const mp2_program *p)
     return 0;
 }
 
-/* The image's bytes as they are decoded, into PE memory. */
+/* The image's bytes as they are decoded, into PE memory: an image in columns unit by unit
+ * (a column straight into its slab where it can), any other as a stream. */
 static void image_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
 {
     pe_load_put(ctx, off, data, n);
 }
 
+static void image_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v,
+                       uint32_t w)
+{
+    pe_load_same(ctx, p, n, u * MP2_PMEM_COL, v, w);
+}
+
+static uint8_t *image_place(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+{
+    return pe_load_place(ctx, p, n, u * MP2_PMEM_COL, w);
+}
+
+static void image_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d,
+                      uint32_t w)
+{
+    pe_load_column(ctx, p, n, u * MP2_PMEM_COL, d, w);
+}
+
 int sim_stream_image(mp2_sim *s)
 {
     const mp2_program *p = s->prog;
-    MP2_ASSERT(p->pmem.present && p->pmem.pes == s->pe.pes && p->pmem.bytes <= s->pe.pmem_bytes);
+    MP2_ASSERT(p->pmem.present && (uint64_t)s->pe.base + s->pe.pes <= p->pmem.pes &&
+               p->pmem.bytes <= s->pe.pmem_bytes);
     pe_loader ld;
     pe_load_begin(&ld, &s->pe, 0, s->pe.pes, p->pmem.bytes);
-    if (trace_stream_pmem(p, image_sink, &ld) != 0)
+    const pmem_units units = {&ld, image_sink, image_same, image_place, image_col};
+    if (trace_load_pmem_units(p, s->pe.base, s->pe.base + s->pe.pes, &units) != 0)
         return -1;
     s->st.pmem_image_bytes = p->pmem.bytes;
     return 0;

@@ -64,6 +64,13 @@ check "pmem: single form" grep -qx 'form: version 1, one stream, zlib' "$tmp/ps"
 "$BIN/tinspect" pmem "$tmp/l.pmem" >"$tmp/pl"
 check "pmem: same content, LZ4" test "$(grep '^content:' "$tmp/pc")" = "$(grep '^content:' "$tmp/pl")"
 check "pmem: LZ4 form" grep -qx 'form: version 2, 13 chunks of 8 PEs, lz4' "$tmp/pl"
+"$BIN/tinspect" mkpmem "$tmp/k.pmem" --pes 100 --bytes 50 --fill random:3 --chunk-pes 8 --cols >/dev/null
+"$BIN/tinspect" pmem "$tmp/k.pmem" >"$tmp/pk"
+check "pmem: same content, columns" test "$(grep '^content:' "$tmp/pc")" = "$(grep '^content:' "$tmp/pk")"
+check "pmem: columns form" grep -qx 'form: version 2, 13 chunks of 8 PEs, lz4 columns' "$tmp/pk"
+"$BIN/tinspect" mkpmem "$tmp/x.pmem" --pes 4 --bytes 4 --cols --single 2>"$tmp/err"
+check "mkpmem --cols --single is bad input" test $? -eq 2
+check "mkpmem --cols --single says why" grep -q -- '--cols is of the chunked form only' "$tmp/err"
 "$BIN/tinspect" mkpmem "$tmp/x.pmem" --pes 4 --bytes 4 --lz4 --single 2>"$tmp/err"
 check "mkpmem --lz4 --single is bad input" test $? -eq 2
 check "mkpmem --lz4 --single says why" grep -q -- '--lz4 is of the chunked form only' "$tmp/err"

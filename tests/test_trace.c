@@ -681,7 +681,7 @@ static uint32_t write_chunked(const char *path, int compress, int regs, mp2_pmem
 static void test_chunked_writer(void **state)
 {
     (void)state;
-    for (int z = MP2_PMEM_RAW; z <= MP2_PMEM_LZ4; z++)
+    for (int z = MP2_PMEM_RAW; z <= MP2_PMEM_COLS; z++)
         for (int regs = 0; regs < 2; regs++) {
             char path[512];
             snprintf(path, sizeof path, "%s/w%d%d.pmem", tmpdir, z, regs);
@@ -774,16 +774,19 @@ static void test_pmem_range(void **state)
     (void)state;
     static const uint32_t ranges[][2] = {{0, CK_PES}, {0, 1}, {3, 5}, {7, 9}, {8, 16},
                                          {15, 41}, {95, CK_PES}, {99, CK_PES}, {40, 48}};
-    for (int form = 0; form < 5; form++) { /* chunked zstd, raw; single zlib, raw; chunked lz4 */
+    for (int form = 0; form < 6; form++) { /* chunked zstd, raw; single zlib, raw; chunked lz4,
+                                               columns */
         char ppath[512], tpath[512], name[64];
         snprintf(name, sizeof name, "r%d.pmem", form);
         snprintf(ppath, sizeof ppath, "%s/%s", tmpdir, name);
         snprintf(tpath, sizeof tpath, "%s/r%d.trace", tmpdir, form);
         mp2_pmem_image a;
-        if (form < 2 || form == 4) {
-            write_chunked(ppath, form == 0 ? MP2_PMEM_ZSTD : form == 4 ? MP2_PMEM_LZ4
-                                                                        : MP2_PMEM_RAW,
-                          form == 0, &a);
+        if (form < 2 || form >= 4) {
+            write_chunked(ppath, form == 0   ? MP2_PMEM_ZSTD
+                                 : form == 4 ? MP2_PMEM_LZ4
+                                 : form == 5 ? MP2_PMEM_COLS
+                                             : MP2_PMEM_RAW,
+                          form == 0 || form == 5, &a);
         } else {
             make_image(&a, CK_PES, CK_BYTES, form == 2);
             assert_int_equal(pmem_write(ppath, &a, (form == 2) | MP2_PMEM_SINGLE), 0);
@@ -820,7 +823,7 @@ static void test_pmem_range(void **state)
 static void test_chunked_damage(void **state)
 {
     (void)state;
-    for (int z = MP2_PMEM_RAW; z <= MP2_PMEM_LZ4; z++) {
+    for (int z = MP2_PMEM_RAW; z <= MP2_PMEM_COLS; z++) {
         for (int m = 0; m < 4; m++) {
             char ppath[512], tpath[512], name[64], want[1400];
             snprintf(name, sizeof name, "d%d%d.pmem", z, m);
@@ -901,6 +904,209 @@ static void test_chunked_damage(void **state)
     }
 }
 
+/* What trace_load_pmem_units hands on, put back PE-major into buf (PEs from the range's
+ * first): how many units came the same on every PE, as columns placed (each in a buffer of
+ * its own, copied in after the read) or given, and pieces of other forms. */
+typedef struct unit_rec {
+    uint8_t *buf;
+    uint32_t bytes;
+    unsigned same, cols, sunk, placed;
+    struct { uint32_t p, n, u, w; uint8_t *d; } put[64];
+} unit_rec;
+
+static void rec_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v, uint32_t w)
+{
+    unit_rec *r = ctx;
+    for (uint32_t i = p; i < p + n; i++)
+        memcpy(r->buf + (size_t)i * r->bytes + u * MP2_PMEM_COL, v, w);
+    r->same++;
+}
+
+static void rec_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d, uint32_t w)
+{
+    unit_rec *r = ctx;
+    for (uint32_t i = 0; i < n; i++)
+        memcpy(r->buf + (size_t)(p + i) * r->bytes + u * MP2_PMEM_COL, d + (size_t)i * w, w);
+    r->cols++;
+}
+
+static uint8_t *rec_place(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+{
+    unit_rec *r = ctx;
+    if (r->placed == 64)
+        return NULL;
+    r->put[r->placed].p = p;
+    r->put[r->placed].n = n;
+    r->put[r->placed].u = u;
+    r->put[r->placed].w = w;
+    return r->put[r->placed++].d = mp2_malloc((size_t)n * w);
+}
+
+static void rec_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
+{
+    unit_rec *r = ctx;
+    memcpy(r->buf + off, data, n);
+    r->sunk++;
+}
+
+/* Read PEs [lo, hi) of the image p names through trace_load_pmem_units into r (rc of it). */
+static int rec_read(const mp2_program *p, uint32_t lo, uint32_t hi, unit_rec *r)
+{
+    memset(r, 0, sizeof *r);
+    r->bytes = p->pmem.bytes;
+    r->buf = mp2_calloc((size_t)(hi - lo) * r->bytes, 1);
+    const pmem_units u = {r, rec_sink, rec_same, rec_place, rec_col};
+    int rc = trace_load_pmem_units(p, lo, hi, &u);
+    for (unsigned i = 0; i < r->placed; i++) {
+        rec_col(r, r->put[i].p, r->put[i].n, r->put[i].u, r->put[i].d, r->put[i].w);
+        free(r->put[i].d);
+    }
+    r->cols -= r->placed;
+    return rc;
+}
+
+/* Bytes 0..51 of a chunked header, and an index, given back their CRCs after a change. */
+static void fix_crcs(uint8_t *f)
+{
+    uint64_t ioff = 0;
+    for (int i = 7; i >= 0; i--)
+        ioff = ioff << 8 | f[40 + i];
+    uint32_t nchunks = (uint32_t)f[28] | (uint32_t)f[29] << 8;
+    size_t ilen = (size_t)nchunks * MP2_PMEM2_ENTRY + ((f[20] & MP2_PMEM_F_REGS) ? MP2_NREGS * 4 : 0);
+    put32(f + ioff + ilen, mp2_crc32(f + ioff, ilen));
+    put32(f + 52, mp2_crc32(f, 52));
+}
+
+/* The column form: units the same on a chunk's PEs stored once, the rest as columns; read
+ * whole, by range and unit by unit (columns of whole chunks placed, of cut chunks given);
+ * other forms through the units reader go to its sink; damage to the column table, to a
+ * chunk's memory CRC and to the flags is one line. */
+static void test_columns_form(void **state)
+{
+    (void)state;
+    enum { CP = 100, CB = 3 * MP2_PMEM_COL + 5, CC = 8 };
+    mp2_pmem_image a;
+    make_image(&a, CP, CB, 1);
+    for (uint32_t p = 0; p < CP; p++) { /* unit 0 zero, 2 the same in each chunk, 3 everywhere */
+        uint8_t *r = a.data + (size_t)p * CB;
+        memset(r, 0, MP2_PMEM_COL);
+        memset(r + 2 * MP2_PMEM_COL, (int)(p / CC), MP2_PMEM_COL);
+        memset(r + 3 * MP2_PMEM_COL, 0x33, 5);
+    }
+    char ppath[512], tpath[512], lpath[512], text[512];
+    snprintf(ppath, sizeof ppath, "%s/cols.pmem", tmpdir);
+    snprintf(tpath, sizeof tpath, "%s/cols.trace", tmpdir);
+    snprintf(lpath, sizeof lpath, "%s/lz4.pmem", tmpdir);
+    pmem_writer *w = pmem_writer_open(ppath, CP, CB, 1, MP2_PMEM_COLS, CC);
+    assert_int_equal(pmem_writer_put(w, 0, CP, a.data, CB, NULL, a.regs, MP2_NREGS, 1), 0);
+    assert_int_equal(pmem_writer_close(w, a.acu_regs), 0);
+    w = pmem_writer_open(lpath, CP, CB, 1, MP2_PMEM_LZ4, CC);
+    assert_int_equal(pmem_writer_put(w, 0, CP, a.data, CB, NULL, a.regs, MP2_NREGS, 1), 0);
+    assert_int_equal(pmem_writer_close(w, a.acu_regs), 0);
+    mp2_pmem_image b;
+    assert_int_equal(pmem_read(ppath, &b), 0);
+    assert_memory_equal(a.data, b.data, CP * CB);
+    assert_memory_equal(a.regs, b.regs, CP * MP2_NREGS * 4);
+    assert_memory_equal(a.acu_regs, b.acu_regs, MP2_NREGS * 4);
+    pmem_free(&b);
+    snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=cols.pmem pes=%d bytes=%d crc32=0x%08x\n",
+             CP, CB, pmem_crc(&a));
+    write_text(tpath, text);
+    mp2_program p;
+    assert_int_equal(trace_load(&p, tpath), 0);
+    static const uint32_t ranges[][2] = {{0, CP}, {3, 5}, {8, 16}, {15, 41}, {99, CP}};
+    for (size_t i = 0; i < sizeof ranges / sizeof ranges[0]; i++) {
+        const uint32_t lo = ranges[i][0], hi = ranges[i][1];
+        unit_rec r;
+        assert_int_equal(rec_read(&p, lo, hi, &r), 0);
+        assert_memory_equal(r.buf, a.data + (size_t)lo * CB, (size_t)(hi - lo) * CB);
+        /* per chunk: units 0, 2 and 3 the same, unit 1 a column */
+        const uint32_t chunks = (hi - 1) / CC - lo / CC + 1;
+        assert_int_equal(r.same, 3 * chunks);
+        assert_int_equal(r.placed + r.cols, chunks);
+        unsigned whole = 0; /* the chunks all of whose PEs are read */
+        for (uint32_t c0 = 0; c0 < CP; c0 += CC)
+            whole += c0 >= lo && (c0 + CC < CP ? c0 + CC : CP) <= hi;
+        assert_int_equal(r.placed, whole);
+        assert_int_equal(r.sunk, 0);
+        free(r.buf);
+    }
+    trace_free(&p);
+    /* another form through the units reader: its sink, PE-major */
+    snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=lz4.pmem pes=%d bytes=%d crc32=0x%08x\n",
+             CP, CB, pmem_crc(&a));
+    write_text(tpath, text);
+    assert_int_equal(trace_load(&p, tpath), 0);
+    unit_rec r;
+    assert_int_equal(rec_read(&p, 15, 41, &r), 0);
+    assert_memory_equal(r.buf, a.data + 15 * CB, 26 * CB);
+    assert_true(r.sunk > 0 && r.same == 0 && r.cols == 0 && r.placed == 0);
+    free(r.buf);
+    trace_free(&p);
+    /* damage, each to a fresh copy: chunk 1's first kind, its first column's size, chunk 2's
+     * memory CRC in the index (with the index's own CRC fixed), the flags (header CRC
+     * fixed) */
+    uint8_t *f0;
+    size_t n;
+    assert_int_equal(mp2_read_file(ppath, &f0, &n), 0);
+    uint64_t ioff = 0, c1 = 0;
+    for (int i = 7; i >= 0; i--)
+        ioff = ioff << 8 | f0[40 + i];
+    for (int i = 7; i >= 0; i--)
+        c1 = c1 << 8 | (uint64_t)f0[ioff + MP2_PMEM2_ENTRY + (uint64_t)i];
+    snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=cols.pmem pes=%d bytes=%d crc32=0x%08x\n",
+             CP, CB, pmem_crc(&a));
+    write_text(tpath, text);
+    for (int m = 0; m < 4; m++) {
+        uint8_t *f = mp2_malloc(n);
+        memcpy(f, f0, n);
+        const char *whole, *units;
+        if (m == 0) {
+            f[c1] = 2;
+            whole = units = "chunk 1 (PEs 8..15): corrupt compressed data (unknown unit kind)";
+        } else if (m == 1) {
+            f[c1 + 4] ^= 1; /* the table is 4 bytes of kinds, then the sizes */
+            whole = units = "chunk 1 (PEs 8..15): corrupt compressed data (column sizes do not add "
+                            "up)";
+        } else if (m == 2) {
+            f[ioff + 2 * MP2_PMEM2_ENTRY + 20] ^= 1;
+            fix_crcs(f);
+            whole = "chunk 2 (PEs 16..23): checksum mismatch: memory has CRC-32";
+            units = "checksum mismatch: the chunks' memory has CRC-32";
+        } else {
+            f[20] = MP2_PMEM_F_COLS | MP2_PMEM_F_REGS;
+            fix_crcs(f);
+            whole = units = "unknown flags 0x12";
+        }
+        FILE *fp = fopen(ppath, "wb");
+        assert_non_null(fp);
+        fwrite(f, 1, n, fp);
+        fclose(fp);
+        free(f);
+        char want[1400];
+        mp2_set_progname("tinspect");
+        mp2_capture_errors(errbuf, sizeof errbuf);
+        assert_int_equal(pmem_read(ppath, &b), -1);
+        mp2_capture_errors(NULL, 0);
+        snprintf(want, sizeof want, "tinspect: %s: %s", ppath, whole);
+        if (strncmp(errbuf, want, strlen(want)) != 0)
+            fail_msg("damage %d whole: got %s want %s", m, errbuf, want);
+        assert_int_equal(trace_load(&p, tpath), 0);
+        mp2_capture_errors(errbuf, sizeof errbuf);
+        assert_int_equal(rec_read(&p, 0, CP, &r), -1);
+        mp2_capture_errors(NULL, 0);
+        free(r.buf);
+        snprintf(want, sizeof want, "tinspect: %s:2: %s: %s", tpath, ppath, units);
+        if (strncmp(errbuf, want, strlen(want)) != 0)
+            fail_msg("damage %d units: got %s want %s", m, errbuf, want);
+        const char *nl = strchr(errbuf, '\n'); /* one line */
+        assert_true(!nl || nl[1] == '\0');
+        trace_free(&p);
+    }
+    free(f0);
+    pmem_free(&a);
+}
+
 /* Committed traces whose images are version 1 single streams: they load whole and by range,
  * and the range reads agree with the whole image. */
 static void test_old_images_load(void **state)
@@ -948,6 +1154,7 @@ int main(void)
         cmocka_unit_test(test_chunked_writer),
         cmocka_unit_test(test_pmem_range),
         cmocka_unit_test(test_chunked_damage),
+        cmocka_unit_test(test_columns_form),
         cmocka_unit_test(test_old_images_load),
     };
     return cmocka_run_group_tests_name("trace", tests, setup, teardown);

@@ -4,7 +4,7 @@
  * every PE's memory, registers and high-water mark must come out the same, and where a unit
  * must have been materialised (or must have stayed uniform) the test says so.  Also: image
  * loading (a unit differing only on the last PE, pieces split anywhere, an image of fewer PEs
- * than the array), a router store into a uniform unit, and the zeroed blocks units live in.  Machine: tests/data/core-1k.cfg
+ * than the array; an image in columns against the same bytes put PE-major), a router store into a uniform unit, and the zeroed blocks units live in.  Machine: tests/data/core-1k.cfg
  * (1024 PEs, 64 KB of PMEM). */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -13,6 +13,7 @@
 #include <cmocka.h>
 
 #include <stdio.h>
+#include <unistd.h>
 
 #include "simtest.h"
 #include "testutil.h"
@@ -318,6 +319,122 @@ static void test_image_units(void **state)
     free(img);
 }
 
+/* The loader's unit-by-unit entry points, as the simulator gives them to
+ * trace_load_pmem_units; place counts the columns written straight into a slab. */
+typedef struct units_ld {
+    pe_loader ld;
+    unsigned placed;
+} units_ld;
+
+static void ul_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v, uint32_t w)
+{
+    pe_load_same(&((units_ld *)ctx)->ld, p, n, u * MP2_PMEM_COL, v, w);
+}
+
+static uint8_t *ul_place(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+{
+    units_ld *x = ctx;
+    uint8_t *d = pe_load_place(&x->ld, p, n, u * MP2_PMEM_COL, w);
+    x->placed += d != NULL;
+    return d;
+}
+
+static void ul_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d, uint32_t w)
+{
+    pe_load_column(&((units_ld *)ctx)->ld, p, n, u * MP2_PMEM_COL, d, w);
+}
+
+static void ul_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
+{
+    pe_load_put(&((units_ld *)ctx)->ld, off, data, n);
+}
+
+/* An image in columns loads into the same units as the same bytes put PE-major: which units
+ * stay uniform, the shadow, every PE's bytes.  The image has 40 PEs more than the array and is
+ * read from PE 0, 40 (not a chunk boundary: the first chunk is cut) and 16 (whole chunks).
+ * Its units: 0 zero, 1 the same value everywhere, 2 the same within each chunk of 64 PEs, 3
+ * different on every PE, 4 different on the last PE only, 5 on PE 0 only, 6 (10 bytes) on
+ * the first PE of the second chunk only. */
+static void test_image_columns(void **state)
+{
+    (void)state;
+    mp2_machine m;
+    core_machine(&m);
+    enum { EXTRA = 40, CH = 64, BYTES = 6 * MP2_PMEM_COL + 10 };
+    const uint32_t total = PES + EXTRA;
+    uint8_t *img = mp2_calloc((size_t)total * BYTES, 1);
+    for (uint32_t p = 0; p < total; p++) {
+        uint8_t *r = img + (size_t)p * BYTES;
+        for (uint32_t i = 0; i < MP2_PMEM_COL; i++) {
+            r[MP2_PMEM_COL + i] = (uint8_t)(i + 1);
+            r[2 * MP2_PMEM_COL + i] = (uint8_t)(p / CH + i);
+            r[3 * MP2_PMEM_COL + i] = (uint8_t)(p * 3 + i);
+            r[4 * MP2_PMEM_COL + i] = (uint8_t)(p + 1 == total ? 9 : 0);
+        }
+        r[5 * MP2_PMEM_COL + 3] = p == 0 ? 7 : 0;
+        r[6 * MP2_PMEM_COL + 9] = p == CH ? 5 : 0;
+    }
+    char dir[] = "/tmp/mp2-test-units-XXXXXX", ppath[64], tpath[64], text[256];
+    assert_non_null(mkdtemp(dir));
+    snprintf(ppath, sizeof ppath, "%s/c.pmem", dir);
+    snprintf(tpath, sizeof tpath, "%s/c.trace", dir);
+    pmem_writer *w = pmem_writer_open(ppath, total, BYTES, 0, MP2_PMEM_COLS, CH);
+    assert_non_null(w);
+    assert_int_equal(pmem_writer_put(w, 0, total, img, BYTES, NULL, NULL, 0, 0), 0);
+    const uint32_t crc = pmem_writer_crc(w);
+    assert_int_equal(pmem_writer_close(w, NULL), 0);
+    snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=c.pmem pes=%u bytes=%d crc32=0x%08x\n",
+             total, BYTES, crc);
+    FILE *fp = fopen(tpath, "w");
+    assert_non_null(fp);
+    fputs(text, fp);
+    fclose(fp);
+    mp2_program prog;
+    assert_int_equal(trace_load(&prog, tpath), 0);
+    static const uint32_t firsts[] = {0, EXTRA, 16};
+    for (size_t f = 0; f < sizeof firsts / sizeof firsts[0]; f++) {
+        const uint32_t lo = firsts[f];
+        mp2_pe want, got;
+        pe_init(&want, &m);
+        pe_init(&got, &m);
+        pe_load_image(&want, img + (size_t)lo * BYTES, PES, BYTES);
+        units_ld x = {{0}, 0};
+        pe_load_begin(&x.ld, &got, 0, PES, BYTES);
+        const pmem_units units = {&x, ul_sink, ul_same, ul_place, ul_col};
+        assert_int_equal(trace_load_pmem_units(&prog, lo, lo + PES, &units), 0);
+        assert_true(x.placed > 0);
+        for (uint32_t u = 0; u < got.units; u++) {
+            if (pe_uniform_unit(&got, u) != pe_uniform_unit(&want, u))
+                fail_msg("from PE %u: unit %u uniform %d, PE-major %d", lo, u,
+                         pe_uniform_unit(&got, u), pe_uniform_unit(&want, u));
+            if (pe_uniform_unit(&got, u))
+                assert_memory_equal(got.shadow + (size_t)u * MP2_UNIT,
+                                    want.shadow + (size_t)u * MP2_UNIT, MP2_UNIT);
+        }
+        /* as the units above say: 0 and 1 uniform; 2, 3 and 6 not (PE 64 is always read);
+         * 4 only if the last PE is not read, 5 only if PE 0 is not */
+        assert_true(pe_uniform_unit(&got, 0) && pe_uniform_unit(&got, 1));
+        assert_false(pe_uniform_unit(&got, 2) || pe_uniform_unit(&got, 3));
+        assert_false(pe_uniform_unit(&got, 6));
+        assert_int_equal(pe_uniform_unit(&got, 4), lo + PES < total);
+        assert_int_equal(pe_uniform_unit(&got, 5), lo > 0);
+        for (uint32_t p = 0; p < PES; p++) {
+            uint8_t a[BYTES], b[BYTES];
+            pe_read(&got, p, 0, a, BYTES);
+            pe_read(&want, p, 0, b, BYTES);
+            assert_memory_equal(a, b, BYTES);
+            assert_memory_equal(a, img + (size_t)(lo + p) * BYTES, BYTES);
+        }
+        pe_free(&want);
+        pe_free(&got);
+    }
+    trace_free(&prog);
+    remove(ppath);
+    remove(tpath);
+    rmdir(dir);
+    free(img);
+}
+
 /* A router store into a uniform unit materialises it; a router load reads both kinds. */
 static void test_router_store_uniform(void **state)
 {
@@ -397,6 +514,7 @@ int main(void)
         cmocka_unit_test(test_partial_mask_store),
         cmocka_unit_test(test_indirect_mixed),
         cmocka_unit_test(test_image_units),
+        cmocka_unit_test(test_image_columns),
         cmocka_unit_test(test_router_store_uniform),
         cmocka_unit_test(test_zalloc),
     };

@@ -85,10 +85,12 @@ static void usage(FILE *fp)
             "                               differs by more than N (default 1), else 1\n"
             "  isa [--markdown]             the instruction set reference (from isa.def)\n"
             "  mkpmem OUT.pmem --pes P --bytes B [--fill zero|index|random:SEED]\n"
-            "       [--zlib | --lz4] [--chunk-pes C] [--single]\n"
+            "       [--zlib | --lz4 | --cols] [--chunk-pes C] [--single]\n"
             "                               write a PE memory image for a hand-written trace\n"
             "                               and print the .pmem directive that names it;\n"
             "                               chunked (C PEs per chunk, default about 4 MiB),\n"
+            "                               --cols: LZ4 columns (units of 32 bytes, each\n"
+            "                               stored once where a chunk's PEs share it);\n"
             "                               --single: the version 1 single stream\n"
             "  pmem FILE.pmem               what an image holds: a \"content:\" line (PEs,\n"
             "                               bytes per PE, CRC-32 of the memory, of the PE\n"
@@ -488,6 +490,8 @@ static int cmd_mkpmem(int argc, char **argv)
             codec = MP2_PMEM_ZLIB;
         } else if (strcmp(a, "--lz4") == 0) {
             codec = MP2_PMEM_LZ4;
+        } else if (strcmp(a, "--cols") == 0) {
+            codec = MP2_PMEM_COLS;
         } else if (strcmp(a, "--single") == 0) {
             single = 1;
         } else if (strcmp(a, "--chunk-pes") == 0) {
@@ -504,8 +508,9 @@ static int cmd_mkpmem(int argc, char **argv)
         mp2_error("mkpmem: need OUT.pmem, --pes and --bytes (see tinspect --help)");
         return MP2_EXIT_INPUT;
     }
-    if (single && codec == MP2_PMEM_LZ4) {
-        mp2_error("mkpmem: --lz4 is of the chunked form only (not with --single)");
+    if (single && (codec == MP2_PMEM_LZ4 || codec == MP2_PMEM_COLS)) {
+        mp2_error("mkpmem: %s is of the chunked form only (not with --single)",
+                  codec == MP2_PMEM_LZ4 ? "--lz4" : "--cols");
         return MP2_EXIT_INPUT;
     }
     mp2_pmem_image img = {pes, bytes, NULL, NULL, NULL};
@@ -579,6 +584,7 @@ static int cmd_pmem(int argc, char **argv)
     uint32_t flags = le32(h + 20);
     const char *codec = (flags & MP2_PMEM_F_ZLIB)   ? "zlib"
                         : (flags & MP2_PMEM_F_ZSTD) ? "zstd"
+                        : (flags & MP2_PMEM_F_COLS) ? "lz4 columns"
                         : (flags & MP2_PMEM_F_LZ4)  ? "lz4"
                                                     : "stored";
     if (le32(h + 8) == MP2_PMEM_VERSION_CHUNKED)

@@ -165,6 +165,18 @@ typedef struct pe_loader {
 void pe_load_begin(pe_loader *ld, mp2_pe *pe, uint32_t lo, uint32_t hi, uint32_t bytes);
 /* Bytes [off, off + n) of the image (off counted from PE lo's first byte). */
 void pe_load_put(pe_loader *ld, size_t off, const uint8_t *data, size_t n);
+/* An image a unit at a time (trace_load_pmem_units): bytes [a, a + w) of PEs [p, p + n),
+ * p counted from lo.  pe_load_same: every one holds the w bytes at v; pe_load_column: PE
+ * p + i's at d + i w; pe_load_place: where the n w bytes of a column may be written
+ * straight into its slab (one whole unit of PE memory, materialised for it), or NULL (then
+ * pe_load_column).  The end state is that of the same bytes put in PE order, except that a
+ * column written through pe_load_place leaves its unit materialised even if its PEs did not
+ * differ (an image's columns do). */
+void pe_load_same(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, const uint8_t *v,
+                  uint32_t w);
+void pe_load_column(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, const uint8_t *d,
+                    uint32_t w);
+uint8_t *pe_load_place(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, uint32_t w);
 /* Copy a whole image in: pes PEs (from PE 0) of bytes each (bytes may be less than
  * pmem_bytes). */
 void pe_load_image(mp2_pe *pe, const uint8_t *data, uint32_t pes, uint32_t bytes);

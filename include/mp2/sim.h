@@ -111,9 +111,9 @@ int sim_init(mp2_sim *s, const mp2_machine *m, const mp2_program *p, const mp2_p
  * NULL when they are not all of them): the state of one process of bin/mp2sim-mpi. */
 int sim_init_range(mp2_sim *s, const mp2_machine *m, const mp2_program *p, int timeline,
                    uint32_t base, uint32_t pes);
-/* After sim_init with img NULL: read the trace's .pmem image straight into PE memory, with
- * the checks of trace_load_pmem (used by bin/mp2sim: no second copy of a large image).
- * 0 or -1 after one error line. */
+/* After sim_init with img NULL (or sim_init_range): read the trace's .pmem image of the
+ * state's PEs straight into PE memory, with the checks of trace_load_pmem (no second copy of
+ * a large image).  0 or -1 after one error line. */
 int sim_stream_image(mp2_sim *s);
 /* Check a program against a machine (register numbers, branch targets, region names,
  * .machine and .output requirements).  0 or -1 with a message (bad input). */

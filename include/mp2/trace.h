@@ -109,7 +109,7 @@ typedef struct mp2_pmem_image {
  *  12  u32      PE count
  *  16  u32      bytes per PE
  *  20  u32      flags, as version 1 (bit 0 zlib, bit 1 registers, bit 2 zstd, bit 3 LZ4: one
- *               LZ4 block; at most one codec; per chunk)
+ *               LZ4 block; at most one codec; per chunk; bit 4, with bit 3 only: columns, below)
  *  24  u32      C, PEs per chunk (>= 1)
  *  28  u32      chunk count, ceil(PE count / C)
  *  32  u32      CRC-32 of the whole memory, PE-major (the .pmem directive's crc32)
@@ -121,20 +121,37 @@ typedef struct mp2_pmem_image {
  *      their memory PE-major, then with bit 1 their 64 u32 registers each, PE-major;
  *      one zlib stream, one zstd frame, one LZ4 block, or stored as is
  *  index: per chunk 24 bytes: u64 offset, u64 stored size, u32 CRC-32 of the chunk's
- *      uncompressed bytes, u32 0; then with bit 1 the 64 u32 ACU registers; then u32 CRC-32
- *      of the index bytes before it.  The file ends there.
+ *      uncompressed bytes, u32 0 (columns: the CRC-32 of the chunk's memory, PE-major); then
+ *      with bit 1 the 64 u32 ACU registers; then u32 CRC-32 of the index bytes before it.
+ *      The file ends there.
  * The header's CRC identifies the whole image (a whole read checks it); each chunk's CRC lets
- * a range reader check what it reads without reading the rest. */
+ * a range reader check what it reads without reading the rest.
+ *
+ * Columns (bit 4): a chunk's memory is stored the way the simulator keeps PE memory, in
+ * units of MP2_PMEM_COL bytes (unit u: bytes [u C', u C' + w_u) of every PE, C' =
+ * MP2_PMEM_COL, w_u = min(C', bytes - u C')).  A unit whose bytes are the same on every PE
+ * of the chunk is stored once; any other is a column: its bytes of each PE, PE-major
+ * (n w_u bytes for a chunk of n PEs), one LZ4 block.  Zeros and data that every PE shares
+ * are then not decoded at all.  A chunk of n PEs, U = ceil(bytes / C') units:
+ *      U bytes, the units' kinds: 0 = the same on every PE, 1 = a column; zeros to a
+ *      multiple of 4; a u32 stored size per column, in unit order, and with bit 1 one for
+ *      the registers' block; the kind 0 units' bytes, w_u each, in unit order; the columns'
+ *      LZ4 blocks in unit order; with bit 1 the chunk's registers (64 u32 per PE, PE-major),
+ *      one LZ4 block.  The chunk's CRC-32 is of the kinds (U bytes), then each unit's bytes
+ *      in unit order (w_u, or a column's n w_u), then the registers. */
 enum {
     MP2_PMEM_HEADER = 40,
     MP2_PMEM_F_ZLIB = 1,
     MP2_PMEM_F_REGS = 2,
     MP2_PMEM_F_ZSTD = 4,
     MP2_PMEM_F_LZ4 = 8,
+    MP2_PMEM_F_COLS = 16,
+    MP2_PMEM_COL = 32, /* bytes per unit of the column form (mp2/pe.h's MP2_UNIT) */
 };
 enum { MP2_PMEM_VERSION_CHUNKED = 2, MP2_PMEM2_HEADER = 56, MP2_PMEM2_ENTRY = 24 };
 /* pmem_write's compress argument. */
-enum { MP2_PMEM_RAW = 0, MP2_PMEM_ZLIB = 1, MP2_PMEM_ZSTD = 2, MP2_PMEM_LZ4 = 3 };
+enum { MP2_PMEM_RAW = 0, MP2_PMEM_ZLIB = 1, MP2_PMEM_ZSTD = 2, MP2_PMEM_LZ4 = 3,
+       MP2_PMEM_COLS = 4 /* LZ4 columns */ };
 /* OR'ed into compress: write the version 1 single-stream form instead (old readers). */
 enum { MP2_PMEM_SINGLE = 16 };
 /* Write an image whose PE p's memory is at base + p * stride (bytes of it), registers reg[r *
@@ -227,10 +244,30 @@ int trace_place_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
  * are read). */
 int trace_stream_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
                             pmem_sink sink, void *ctx);
+/* The image of PEs [pe_lo, pe_hi) as units of PE memory, for a reader that keeps it that way
+ * (the simulator).  An image in columns is handed on unit by unit, chunk by chunk in PE
+ * order (within a chunk in unit order), PE indices p counted from pe_lo, u a unit of
+ * MP2_PMEM_COL bytes (bytes [u MP2_PMEM_COL, + w)):
+ *   same:  PEs [p, p + n) all hold the w bytes at v in unit u;
+ *   place: where unit u of PEs [p, p + n) may be decoded to, n w bytes PE-major, or NULL
+ *          (asked only of a whole chunk; then col is called);
+ *   col:   unit u of PEs [p, p + n): PE p + i's w bytes at d + i w.
+ * Any other form goes to sink, as trace_stream_pmem_range.  The checks are those of
+ * trace_stream_pmem_range; a whole read of columns checks each chunk's CRC and the header's
+ * CRC against the index's memory CRCs.  0 or -1. */
+typedef struct pmem_units {
+    void *ctx;
+    pmem_sink sink;
+    void (*same)(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v, uint32_t w);
+    uint8_t *(*place)(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w);
+    void (*col)(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d, uint32_t w);
+} pmem_units;
+int trace_load_pmem_units(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
+                          const pmem_units *units);
 /* Parse an image held in memory (path is used in messages only). */
 int pmem_parse(const uint8_t *file, size_t n, const char *path, mp2_pmem_image *img);
-/* Write an image atomically, chunked (MP2_PMEM_RAW, _ZLIB, _ZSTD or _LZ4; | MP2_PMEM_SINGLE
- * for the version 1 form, which has no LZ4).  Registers are written if img->regs. */
+/* Write an image atomically, chunked (MP2_PMEM_RAW, _ZLIB, _ZSTD, _LZ4 or _COLS;
+ * | MP2_PMEM_SINGLE for the version 1 form, which has neither LZ4 nor columns).  Registers are written if img->regs. */
 int pmem_write(const char *path, const mp2_pmem_image *img, int compress);
 void pmem_free(mp2_pmem_image *img);
 /* CRC-32 of an image's memory (what the .pmem directive records). */

@@ -570,7 +570,7 @@ void gen_meta_num(mp2_program *p, const char *key, long long v)
 int gen_save(mp2_program *p, uint32_t pes, uint32_t bytes, gen_fill_fn fill, const void *ctx,
              const char *tpath, const char *ppath)
 {
-    pmem_writer *w = pmem_writer_open(ppath, pes, bytes, 0, MP2_PMEM_LZ4, 0);
+    pmem_writer *w = pmem_writer_open(ppath, pes, bytes, 0, MP2_PMEM_COLS, 0);
     if (!w)
         return -1;
     const uint32_t cp = pmem_writer_chunk_pes(w);

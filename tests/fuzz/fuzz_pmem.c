@@ -1,6 +1,6 @@
 /* fuzz_pmem.c — libFuzzer target for the .pmem image reader (both forms: version 1 single
  * stream, version 2 chunked), every way it is used: the in-memory parser, the streaming
- * reader mp2sim uses for a trace's .pmem directive, and the PE-range reader (the directive's
+ * reader, the PE-range reader and the unit-by-unit reader mp2sim uses (the directive's
  * PE count, size and CRC come from the image's own header when it has one, so the payload
  * checks are reached). */
 #include <stdlib.h>
@@ -30,6 +30,44 @@ static uint8_t *place_range(void *ctx, size_t off, size_t *room)
         return NULL;
     *room = r->size - off;
     return r->buf + off;
+}
+
+/* The unit reader's callbacks: every unit must lie inside the range read and the image's
+ * bytes per PE (abort otherwise: a finding); columns are placed in a scratch buffer. */
+typedef struct fuzz_units {
+    uint32_t pes, bytes;
+    uint8_t *scratch;
+    size_t cap;
+} fuzz_units;
+
+static void unit_inside(const fuzz_units *f, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+{
+    if (n == 0 || (uint64_t)p + n > f->pes || w == 0 || w > MP2_PMEM_COL ||
+        (uint64_t)u * MP2_PMEM_COL + w > f->bytes)
+        abort();
+}
+
+static void units_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v,
+                       uint32_t w)
+{
+    unit_inside(ctx, p, n, u, w);
+    (void)v;
+}
+
+static uint8_t *units_place(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+{
+    fuzz_units *f = ctx;
+    unit_inside(f, p, n, u, w);
+    return (size_t)n * w <= f->cap ? f->scratch : NULL;
+}
+
+static void units_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d,
+                      uint32_t w)
+{
+    fuzz_units *f = ctx;
+    unit_inside(f, p, n, u, w);
+    if (n > 1 && (d[0] ^ d[(size_t)n * w - 1]) == 0x100) /* read its last byte */
+        abort();
 }
 
 static uint32_t le32(const uint8_t *p)
@@ -64,6 +102,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             trace_place_pmem_range(&p, lo, hi, place_range, &r);
             free(r.buf);
         }
+        fuzz_units f = {hi - lo, p.pmem.bytes, NULL, (size_t)(hi - lo) * MP2_PMEM_COL};
+        f.scratch = malloc(f.cap ? f.cap : 1);
+        const pmem_units units = {&f, sink_none, units_same, units_place, units_col};
+        if (f.scratch)
+            trace_load_pmem_units(&p, lo, hi, &units);
+        free(f.scratch);
     }
     unlink(path);
     return 0;
