@@ -102,9 +102,11 @@ void pe_free(mp2_pe *pe)
 
 /* ---- PE memory: uniform and materialised units ---- */
 
-void pe_materialise(mp2_pe *pe, uint32_t u)
+/* Materialise uniform unit u with the shadow's bytes on PEs [0, upto); the others' are left
+ * to the caller to write (zeros until then). */
+static void materialise_head(mp2_pe *pe, uint32_t u, uint32_t upto)
 {
-    MP2_ASSERT(u < pe->units);
+    MP2_ASSERT(u < pe->units && upto <= pe->pes);
     mp2_memunit *un = &pe->unit[u];
     if (un->stride)
         return;
@@ -115,11 +117,25 @@ void pe_materialise(mp2_pe *pe, uint32_t u)
     /* the unit's place in the arena: zeros already, and backed only where written */
     uint8_t *slab = pe->arena + (size_t)u * pe->pes * MP2_UNIT;
     if (!zero)
-        for (uint32_t p = 0; p < pe->pes; p++)
+        for (uint32_t p = 0; p < upto; p++)
             memcpy(slab + (size_t)p * MP2_UNIT, sh, MP2_UNIT);
     un->base = slab;
     un->stride = MP2_UNIT;
     pe->slabs++;
+}
+
+void pe_materialise(mp2_pe *pe, uint32_t u)
+{
+    materialise_head(pe, u, pe->pes);
+}
+
+/* A load materialising unit u at PE p: with the whole array loaded and the unit inside the
+ * image's bytes, every PE from p on is written by the load (all of its bytes there), so only
+ * PEs [0, p] take the shadow's (p too: its earlier pieces of the unit may have matched). */
+static void load_materialise(const pe_loader *ld, uint32_t u, uint32_t p)
+{
+    const int all = ld->define && ((uint64_t)u + 1) * MP2_UNIT <= ld->bytes;
+    materialise_head(ld->pe, u, all ? p + 1 : ld->pe->pes);
 }
 
 void pe_materialise_bytes(mp2_pe *pe, uint32_t a, uint32_t n)
@@ -222,7 +238,7 @@ static void load_piece(pe_loader *ld, uint32_t p, uint32_t a, const uint8_t *d, 
         }
         if (same_piece(sh, d, n))
             return;
-        pe_materialise(pe, u);
+        load_materialise(ld, u, p);
     }
     memcpy(pe_byte(pe, p, a), d, n);
 }
@@ -246,7 +262,7 @@ static void load_unit(pe_loader *ld, uint32_t p, uint32_t np, uint32_t a, uint32
             i++;
         if (i == np)
             return;
-        pe_materialise(pe, u);
+        load_materialise(ld, u, p + i);
     }
     uint8_t *q = pe_byte(pe, p + i, a); /* PE p + i + 1's bytes follow a unit later */
     if (k == MP2_UNIT)
@@ -302,7 +318,7 @@ uint8_t *pe_load_place(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, uint32
     if (pe_uniform_unit(pe, u)) {
         if (ld->define && p == 0)
             return NULL; /* its first PE's bytes define the shadow first (pe_load_column) */
-        pe_materialise(pe, u);
+        load_materialise(ld, u, ld->lo + p);
     }
     return pe_byte(pe, ld->lo + p, a);
 }

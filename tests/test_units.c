@@ -296,10 +296,13 @@ static void test_image_units(void **state)
         }
         pe_free(&pe);
     }
-    /* unit 2 differs from PE 500 on, found in a piece that splits PE 500's unit 2 before its
-     * differing byte (at 500 x 202 + 131): PEs 0..500 hold the shadow's bytes there */
+    /* unit 2 differs from PE 500 on, found in a piece of 10 bytes that starts inside PE
+     * 500's unit 2, after a piece of it that matched: PEs 0..500 hold the shadow's bytes
+     * there, PE 500 too before its differing byte */
+    const uint32_t cut = 10 - (500 * bytes + 2 * MP2_UNIT) % 10, diff = 2 * MP2_UNIT + cut + 3;
+    assert_true(cut + 3 < MP2_UNIT);
     for (uint32_t p = 500; p < PES; p++)
-        img[(size_t)p * bytes + 2 * MP2_UNIT + 3] = (uint8_t)p;
+        img[(size_t)p * bytes + diff] = (uint8_t)p;
     mp2_pe pe;
     pe_init(&pe, &m);
     pe_loader ld;
