@@ -63,7 +63,7 @@ int main(int argc, char **argv)
         goto out;
     if (sim_init(&sim, &m, &prog, NULL, tl_path != NULL) != 0)
         goto out;
-    if (prog.pmem.present && sim_stream_image(&sim) != 0)
+    if (prog.pmem.present && sim_stream_image(&sim, c.eo.plain ? 1 : c.eo.threads) != 0)
         goto out;
     sim.max_cycles = c.max_cycles;
     sim_set_engine(&sim, &c.eo);

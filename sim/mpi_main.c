@@ -55,7 +55,7 @@ static int load_range(mp2_sim *s)
         s->st.pmem_image_bytes = 0;
         return 0;
     }
-    return sim_stream_image(s);
+    return sim_stream_image(s, 1);
 }
 
 /* ---- the machine's numbers from the ranks' PEs ---- */

@@ -308,6 +308,15 @@ void pe_load_column(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, const uin
     load_span(ld, p, n, a, w, d, w);
 }
 
+void pe_load_reserve(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
+{
+    MP2_ASSERT((uint64_t)a + w <= ld->bytes && (uint64_t)p + n <= ld->hi - ld->lo);
+    (void)n;
+    for (uint32_t u = a >> MP2_UNIT_SHIFT; w && u <= (a + w - 1) >> MP2_UNIT_SHIFT; u++)
+        if (pe_uniform_unit(ld->pe, u))
+            load_materialise(ld, u, ld->lo + p);
+}
+
 uint8_t *pe_load_place(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
 {
     mp2_pe *pe = ld->pe;

@@ -6,6 +6,8 @@
 #include <stdlib.h>
 #include <stdint.h>
 #include <string.h>
+#include <pthread.h>
+#include <unistd.h>
 #include <lz4.h>
 #include <zlib.h>
 #define ZSTD_STATIC_LINKING_ONLY /* ZSTD_c_literalCompressionMode (zstd_chunk_params) */
@@ -249,9 +251,16 @@ static int src_read(const psrc *s, uint64_t off, void *buf, size_t n)
         memcpy(buf, s->mem + off, n);
         return 0;
     }
-    if (fseeko(s->fp, (off_t)off, SEEK_SET) != 0)
-        return -1;
-    return fread(buf, 1, n, s->fp) == n ? 0 : -1;
+    /* pread: readers on several threads share the file */
+    for (uint8_t *b = buf; n;) {
+        const ssize_t r = pread(fileno(s->fp), b, n, (off_t)off);
+        if (r <= 0)
+            return -1;
+        b += r;
+        off += (uint64_t)r;
+        n -= (size_t)r;
+    }
+    return 0;
 }
 
 static uint64_t rd64(const uint8_t *b)
@@ -413,43 +422,66 @@ static const char *lz4_block(const uint8_t *src, uint64_t st, uint8_t *out, size
     return r < 0 ? "malformed LZ4 block" : (size_t)r != raw ? "wrong length" : NULL;
 }
 
-/* Chunk k of an image in columns, its st stored bytes at src: each unit of its PEs in
- * [lo, hi) handed to u (PE indices from lo), in unit order; its registers decoded into regs
- * (NULL: scratch, only checked); its CRC checked.  scratch: col_scratch bytes.  The whole
- * chunk is decoded and checked even when only some of its PEs are wanted. */
-static int cols_chunk(const char *path, const chunked *c, uint32_t k, const uint8_t *src,
-                      size_t st, uint32_t lo, uint32_t hi, const pmem_units *u,
-                      uint8_t *scratch, uint8_t *regs)
+/* What is wrong with a chunk in columns, if anything: why (NULL: nothing, or a checksum
+ * mismatch when crc_bad), the CRC-32 its data has. */
+typedef struct col_err {
+    const char *why;
+    int crc_bad;
+    uint32_t crc;
+} col_err;
+
+/* The table of chunk k in columns: its kinds at src (avail bytes of its st stored there, at
+ * least its head when st is consistent), checked against st; *head the bytes before the
+ * units' bytes, *same the units' bytes stored once.  NULL or what is wrong. */
+static const char *cols_parse(const chunked *c, const uint8_t *src, size_t avail, size_t st,
+                              size_t *head, size_t *same)
+{
+    const uint32_t units = col_units(c->bytes);
+    const size_t tab = col_table(units), regs = (c->flags & MP2_PMEM_F_REGS) != 0;
+    if (st < tab)
+        return "column table cut short";
+    size_t ncols = 0;
+    *same = 0;
+    for (uint32_t v = 0; v < units; v++) {
+        if (src[v] > 1)
+            return "unknown unit kind";
+        ncols += src[v];
+        *same += src[v] ? 0 : col_width(c->bytes, v);
+    }
+    *head = tab + 4 * (ncols + regs);
+    if (st < *head || avail < *head)
+        return "column sizes do not add up";
+    uint64_t blocks = 0;
+    for (size_t i = 0; i < ncols + regs; i++)
+        blocks += rd32(src + tab + 4 * i);
+    return (uint64_t)*head + *same + blocks != st ? "column sizes do not add up" : NULL;
+}
+
+/* Chunk k of an image in columns, its st stored bytes at src: its columns for PEs in
+ * [lo, hi) handed to u (PE indices from lo; the units stored once too if u->same), in unit
+ * order; its registers decoded into regs (NULL: scratch, only checked); its CRC checked.
+ * scratch: col_scratch bytes.  The whole chunk is decoded and checked even when only some of
+ * its PEs are wanted.  0, or -1 with *err said. */
+static int cols_decode(const chunked *c, uint32_t k, const uint8_t *src, size_t st, uint32_t lo,
+                       uint32_t hi, const pmem_units *u, uint8_t *scratch, uint8_t *regs,
+                       col_err *err)
 {
     const uint32_t n = chunk_count(c, k), c0 = k * c->cpes, units = col_units(c->bytes);
     const uint32_t a = lo > c0 ? lo : c0, b = hi < c0 + n ? hi : c0 + n;
-    const int whole = a == c0 && b == c0 + n, has_regs = (c->flags & MP2_PMEM_F_REGS) != 0;
+    const int whole = a == c0 && b == c0 + n;
+    size_t head, same;
+    memset(err, 0, sizeof *err);
+    if ((err->why = cols_parse(c, src, st, st, &head, &same)) != NULL)
+        return -1;
     const size_t tab = col_table(units);
-    if (st < tab)
-        return chunk_corrupt(path, k, c0, n, "column table cut short");
-    size_t ncols = 0, same = 0;
-    for (uint32_t v = 0; v < units; v++) {
-        if (src[v] > 1)
-            return chunk_corrupt(path, k, c0, n, "unknown unit kind");
-        ncols += src[v];
-        same += src[v] ? 0 : col_width(c->bytes, v);
-    }
-    const size_t head = tab + 4 * (ncols + (size_t)has_regs);
-    uint64_t blocks = 0;
-    if (st >= head)
-        for (size_t i = 0; i < ncols + (size_t)has_regs; i++)
-            blocks += rd32(src + tab + 4 * i);
-    if (st < head || (uint64_t)head + same + blocks != st)
-        return chunk_corrupt(path, k, c0, n, "column sizes do not add up");
     uint32_t crc = mp2_crc32_more(0, src, units);
     const uint8_t *sv = src + head, *bp = sv + same;
-    const char *why = NULL;
     size_t bi = 0;
-    for (uint32_t v = 0; v < units && !why; v++) {
+    for (uint32_t v = 0; v < units; v++) {
         const uint32_t w = col_width(c->bytes, v);
         if (!src[v]) {
             crc = mp2_crc32_more(crc, sv, w);
-            if (a < b)
+            if (a < b && u->same)
                 u->same(u->ctx, a - lo, b - a, v, sv, w);
             sv += w;
             continue;
@@ -457,28 +489,44 @@ static int cols_chunk(const char *path, const chunked *c, uint32_t k, const uint
         const uint32_t sz = rd32(src + tab + 4 * bi++);
         uint8_t *dst = whole && u->place ? u->place(u->ctx, a - lo, n, v, w) : NULL;
         uint8_t *out = dst ? dst : scratch;
-        why = lz4_block(bp, sz, out, (size_t)n * w);
-        if (why)
-            break;
+        if ((err->why = lz4_block(bp, sz, out, (size_t)n * w)) != NULL)
+            return -1;
         crc = mp2_crc32_more(crc, out, (size_t)n * w);
         if (!dst && a < b)
             u->col(u->ctx, a - lo, b - a, v, out + (size_t)(a - c0) * w, w);
         bp += sz;
     }
-    if (!why && has_regs) {
+    if (c->flags & MP2_PMEM_F_REGS) {
         uint8_t *out = regs ? regs : scratch;
-        why = lz4_block(bp, rd32(src + tab + 4 * bi), out, (size_t)n * MP2_NREGS * 4);
-        if (!why)
-            crc = mp2_crc32_more(crc, out, (size_t)n * MP2_NREGS * 4);
+        if ((err->why = lz4_block(bp, rd32(src + tab + 4 * bi), out,
+                                  (size_t)n * MP2_NREGS * 4)) != NULL)
+            return -1;
+        crc = mp2_crc32_more(crc, out, (size_t)n * MP2_NREGS * 4);
     }
-    if (why)
-        return chunk_corrupt(path, k, c0, n, why);
-    const uint8_t *e = c->index + (size_t)k * MP2_PMEM2_ENTRY;
-    if (crc != rd32(e + 16))
-        return mp2_error("%s: chunk %u (PEs %u..%u): checksum mismatch: data has CRC-32 "
-                         "0x%08x, index says 0x%08x", path, k, c0, c0 + n - 1, crc,
-                         rd32(e + 16));
-    return 0;
+    err->crc = crc;
+    err->crc_bad = crc != rd32(c->index + (size_t)k * MP2_PMEM2_ENTRY + 16);
+    return err->crc_bad ? -1 : 0;
+}
+
+/* Say what cols_decode found wrong with chunk k.  -1. */
+static int cols_fail(const char *path, const chunked *c, uint32_t k, const col_err *err)
+{
+    const uint32_t n = chunk_count(c, k), c0 = k * c->cpes;
+    if (!err->crc_bad)
+        return chunk_corrupt(path, k, c0, n, err->why);
+    return mp2_error("%s: chunk %u (PEs %u..%u): checksum mismatch: data has CRC-32 0x%08x, "
+                     "index says 0x%08x", path, k, c0, c0 + n - 1, err->crc,
+                     rd32(c->index + (size_t)k * MP2_PMEM2_ENTRY + 16));
+}
+
+static int cols_chunk(const char *path, const chunked *c, uint32_t k, const uint8_t *src,
+                      size_t st, uint32_t lo, uint32_t hi, const pmem_units *u,
+                      uint8_t *scratch, uint8_t *regs)
+{
+    col_err err;
+    return cols_decode(c, k, src, st, lo, hi, u, scratch, regs, &err) != 0
+               ? cols_fail(path, c, k, &err)
+               : 0;
 }
 
 /* A chunk in columns put back PE-major: PE i's memory at out + i * bytes. */
@@ -502,25 +550,29 @@ static void tr_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t 
                d + (size_t)i * w, w);
 }
 
-/* Decode chunk k into out (chunk_raw_bytes of it), checking its CRC; in is scratch space of
- * max_stored bytes (unused when the image is held in memory), cs col_scratch bytes (for an
- * image in columns).  *crc_mem: the CRC-32 of its
- * memory part (what the whole-image CRC is combined from). */
-/* Chunk k's stored bytes: in the image held in memory, or read into in. */
-static const uint8_t *chunk_stored(const psrc *s, const char *path, const chunked *c,
-                                   uint32_t k, uint8_t *in, size_t *st)
+/* The first n of chunk k's stored bytes (n 0: all of them, *st): in the image held in
+ * memory, or read into in; NULL on a read error (chunk_unread says it). */
+static const uint8_t *chunk_stored(const psrc *s, const chunked *c, uint32_t k, uint8_t *in,
+                                   size_t n, size_t *st)
 {
     const uint8_t *e = c->index + (size_t)k * MP2_PMEM2_ENTRY;
     uint64_t off = rd64(e);
     *st = (size_t)rd64(e + 8);
     if (s->mem)
         return s->mem + off;
-    if (src_read(s, off, in, *st) == 0)
-        return in;
-    uint32_t n = chunk_count(c, k), lo = k * c->cpes;
-    mp2_error("%s: chunk %u (PEs %u..%u): read error", path, k, lo, lo + n - 1);
-    return NULL;
+    return src_read(s, off, in, n && n < *st ? n : *st) == 0 ? in : NULL;
 }
+
+static int chunk_unread(const char *path, const chunked *c, uint32_t k)
+{
+    uint32_t n = chunk_count(c, k), lo = k * c->cpes;
+    return mp2_error("%s: chunk %u (PEs %u..%u): read error", path, k, lo, lo + n - 1);
+}
+
+/* Decode chunk k into out (chunk_raw_bytes of it), checking its CRC; in is scratch space of
+ * max_stored bytes (unused when the image is held in memory), cs col_scratch bytes (for an
+ * image in columns).  *crc_mem: the CRC-32 of its memory part (what the whole-image CRC is
+ * combined from). */
 
 static int chunk_decode(const psrc *s, const char *path, const chunked *c, uint32_t k,
                         uint8_t *out, uint8_t *in, uint8_t *cs, uint32_t *crc_mem,
@@ -530,13 +582,13 @@ static int chunk_decode(const psrc *s, const char *path, const chunked *c, uint3
     size_t st;
     uint32_t n = chunk_count(c, k), lo = k * c->cpes;
     size_t raw = chunk_raw_bytes(n, c->bytes, c->flags);
-    const uint8_t *src = chunk_stored(s, path, c, k, in, &st);
+    const uint8_t *src = chunk_stored(s, c, k, in, 0, &st);
     if (!src)
-        return -1;
+        return chunk_unread(path, c, k);
     const size_t mem = (size_t)n * c->bytes;
     if (c->flags & MP2_PMEM_F_COLS) {
         transposed t = {out, c->bytes};
-        const pmem_units tu = {&t, NULL, tr_same, NULL, tr_col};
+        const pmem_units tu = {&t, NULL, tr_same, NULL, tr_col, NULL, 1};
         if (cols_chunk(path, c, k, src, st, lo, lo + n, &tu, cs, out + mem) != 0)
             return -1;
         *crc_mem = mp2_crc32_more(0, out, mem);
@@ -623,28 +675,140 @@ static int chunked_read(const psrc *s, const char *path, const chunked *c, uint3
     return rc;
 }
 
-/* An image in columns, PEs [lo, hi), unit by unit to u (chunked_read's checks: each chunk's
- * CRC; on a whole read the header's CRC against the chunks' memory CRCs in the index). */
+/* An image in columns, PEs [lo, hi), unit by unit to u, in two passes.  First, on this
+ * thread and in PE order, each chunk's table: its units stored once to u->same, its columns
+ * announced to u->reserve, so that whatever the consumer decides from them (which units of
+ * PE memory stay uniform) is decided here; a chunk the range cuts is decoded whole there
+ * (its columns may be uniform on the PEs wanted).  Then the other chunks' columns, decoded
+ * and checked on up to u->threads threads, each its own run of chunks: u->place and u->col
+ * see disjoint PEs.  A chunk at fault is said the same way whatever the threads: the first
+ * in PE order of the first pass, else of the second.  The checks are chunked_read's: each
+ * chunk's CRC; on a whole read the header's CRC against the chunks' memory CRCs in the
+ * index. */
+typedef struct col_job {
+    const psrc *s;
+    const chunked *c;
+    const pmem_units *u;
+    uint32_t lo, hi, k0, k1;
+    uint32_t bad;      /* the chunk at fault (UINT32_MAX: none) */
+    int unread;        /* it could not be read */
+    col_err err;
+} col_job;
+
+/* Whether the range [lo, hi) holds all of chunk k. */
+static int chunk_inside(const chunked *c, uint32_t k, uint32_t lo, uint32_t hi)
+{
+    const uint32_t c0 = k * c->cpes;
+    return c0 >= lo && c0 + chunk_count(c, k) <= hi;
+}
+
+static void *col_job_run(void *arg)
+{
+    col_job *j = arg;
+    uint8_t *in = j->s->mem ? NULL : mp2_malloc(j->c->max_stored ? j->c->max_stored : 1);
+    uint8_t *cs = mp2_malloc(col_scratch(j->c));
+    pmem_units cols = *j->u;
+    cols.same = NULL; /* said in the first pass */
+    j->bad = UINT32_MAX;
+    for (uint32_t k = j->k0; k < j->k1; k++) {
+        if (!chunk_inside(j->c, k, j->lo, j->hi))
+            continue; /* decoded in the first pass */
+        size_t st;
+        const uint8_t *src = chunk_stored(j->s, j->c, k, in, 0, &st);
+        j->unread = !src;
+        if (!src || cols_decode(j->c, k, src, st, j->lo, j->hi, &cols, cs, NULL, &j->err) != 0) {
+            j->bad = k;
+            break;
+        }
+    }
+    free(in);
+    free(cs);
+    return NULL;
+}
+
+/* The first pass over chunk k (cols_read). */
+static int cols_plan(const psrc *s, const char *path, const chunked *c, uint32_t k,
+                     uint32_t lo, uint32_t hi, const pmem_units *u, uint8_t *hb, size_t hmax)
+{
+    size_t st, head, same;
+    const uint8_t *src = chunk_stored(s, c, k, hb, hmax, &st);
+    if (!src)
+        return chunk_unread(path, c, k);
+    const char *why = cols_parse(c, src, st < hmax ? st : hmax, st, &head, &same);
+    const uint32_t n = chunk_count(c, k), c0 = k * c->cpes;
+    if (why)
+        return chunk_corrupt(path, k, c0, n, why);
+    const uint32_t a = lo > c0 ? lo : c0, b = hi < c0 + n ? hi : c0 + n;
+    const uint8_t *sv = src + head;
+    for (uint32_t v = 0; v < col_units(c->bytes) && a < b; v++) {
+        const uint32_t w = col_width(c->bytes, v);
+        if (src[v]) {
+            if (u->reserve)
+                u->reserve(u->ctx, a - lo, b - a, v, w);
+        } else {
+            u->same(u->ctx, a - lo, b - a, v, sv, w);
+            sv += w;
+        }
+    }
+    return 0;
+}
+
 static int cols_read(const psrc *s, const char *path, const chunked *c, uint32_t lo,
                      uint32_t hi, const pmem_units *u)
 {
-    uint8_t *in = s->mem ? NULL : mp2_malloc(c->max_stored ? c->max_stored : 1);
-    uint8_t *cs = mp2_malloc(col_scratch(c));
-    uLong crc = 0;
+    enum { MAX_JOBS = 16 };
+    const uint32_t k0 = lo / c->cpes, k1 = (hi - 1) / c->cpes + 1;
+    /* a chunk's head: its kinds, sizes and the units stored once, at most */
+    const uint32_t units = col_units(c->bytes);
+    const size_t hmax = col_table(units) + 4 * ((size_t)units + 1) + c->bytes;
+    uint8_t *hb = s->mem ? NULL : mp2_malloc(hmax > c->max_stored ? hmax : c->max_stored);
+    uint8_t *cs = NULL;
     int rc = 0;
-    for (uint32_t k = lo / c->cpes; rc == 0 && k < c->nchunks && k * c->cpes < hi; k++) {
+    for (uint32_t k = k0; rc == 0 && k < k1; k++) {
+        if (chunk_inside(c, k, lo, hi)) {
+            rc = cols_plan(s, path, c, k, lo, hi, u, hb, hmax);
+            continue;
+        }
         size_t st;
-        const uint8_t *src = chunk_stored(s, path, c, k, in, &st);
-        rc = src ? cols_chunk(path, c, k, src, st, lo, hi, u, cs, NULL) : -1;
+        const uint8_t *src = chunk_stored(s, c, k, hb, 0, &st);
+        cs = cs ? cs : mp2_malloc(col_scratch(c));
+        rc = src ? cols_chunk(path, c, k, src, st, lo, hi, u, cs, NULL)
+                 : chunk_unread(path, c, k);
+    }
+    free(hb);
+    free(cs);
+    if (rc != 0)
+        return rc;
+    uint32_t nj = u->threads > 1 ? u->threads : 1;
+    nj = nj < MAX_JOBS ? nj : MAX_JOBS;
+    nj = nj < k1 - k0 ? nj : k1 - k0;
+    col_job jobs[MAX_JOBS];
+    pthread_t tid[MAX_JOBS];
+    for (uint32_t t = 0; t < nj; t++) {
+        jobs[t] = (col_job){s, c, u, lo, hi, k0 + (k1 - k0) * t / nj,
+                            k0 + (k1 - k0) * (t + 1) / nj, UINT32_MAX, 0, {NULL, 0, 0}};
+        if (t > 0 && pthread_create(&tid[t], NULL, col_job_run, &jobs[t]) != 0)
+            jobs[t].bad = UINT32_MAX - 1; /* no thread: run it here below */
+    }
+    col_job_run(&jobs[0]);
+    for (uint32_t t = 1; t < nj; t++) {
+        if (jobs[t].bad == UINT32_MAX - 1)
+            col_job_run(&jobs[t]);
+        else
+            pthread_join(tid[t], NULL);
+    }
+    for (uint32_t t = 0; t < nj; t++)
+        if (jobs[t].bad != UINT32_MAX)
+            return jobs[t].unread ? chunk_unread(path, c, jobs[t].bad)
+                                  : cols_fail(path, c, jobs[t].bad, &jobs[t].err);
+    uLong crc = 0;
+    for (uint32_t k = k0; k < k1; k++)
         crc = crc32_combine(crc, rd32(c->index + (size_t)k * MP2_PMEM2_ENTRY + 20),
                             (z_off_t)((size_t)chunk_count(c, k) * c->bytes));
-    }
-    if (rc == 0 && lo == 0 && hi == c->pes && (uint32_t)crc != c->crc_mem)
-        rc = mp2_error("%s: checksum mismatch: the chunks' memory has CRC-32 0x%08x, header "
-                       "says 0x%08x", path, (uint32_t)crc, c->crc_mem);
-    free(in);
-    free(cs);
-    return rc;
+    if (lo == 0 && hi == c->pes && (uint32_t)crc != c->crc_mem)
+        return mp2_error("%s: checksum mismatch: the chunks' memory has CRC-32 0x%08x, header "
+                         "says 0x%08x", path, (uint32_t)crc, c->crc_mem);
+    return 0;
 }
 
 /* ---- the chunked writer ---- */

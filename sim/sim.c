@@ -106,14 +106,20 @@ static void image_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8
     pe_load_column(ctx, p, n, u * MP2_PMEM_COL, d, w);
 }
 
-int sim_stream_image(mp2_sim *s)
+static void image_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+{
+    pe_load_reserve(ctx, p, n, u * MP2_PMEM_COL, w);
+}
+
+int sim_stream_image(mp2_sim *s, unsigned threads)
 {
     const mp2_program *p = s->prog;
     MP2_ASSERT(p->pmem.present && (uint64_t)s->pe.base + s->pe.pes <= p->pmem.pes &&
                p->pmem.bytes <= s->pe.pmem_bytes);
     pe_loader ld;
     pe_load_begin(&ld, &s->pe, 0, s->pe.pes, p->pmem.bytes);
-    const pmem_units units = {&ld, image_sink, image_same, image_place, image_col};
+    const pmem_units units = {&ld,       image_sink,    image_same, image_place,
+                              image_col, image_reserve, threads};
     if (trace_load_pmem_units(p, s->pe.base, s->pe.base + s->pe.pes, &units) != 0)
         return -1;
     s->st.pmem_image_bytes = p->pmem.bytes;

@@ -910,7 +910,7 @@ static void test_chunked_damage(void **state)
 typedef struct unit_rec {
     uint8_t *buf;
     uint32_t bytes;
-    unsigned same, cols, sunk, placed;
+    unsigned same, cols, sunk, placed, reserved;
     struct { uint32_t p, n, u, w; uint8_t *d; } put[64];
 } unit_rec;
 
@@ -942,6 +942,14 @@ static uint8_t *rec_place(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_
     return r->put[r->placed++].d = mp2_malloc((size_t)n * w);
 }
 
+static void rec_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+{
+    unit_rec *r = ctx;
+    (void)p, (void)n, (void)u, (void)w;
+    assert_int_equal(r->placed, 0); /* the first pass comes before the whole chunks' columns */
+    r->reserved++;
+}
+
 static void rec_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
 {
     unit_rec *r = ctx;
@@ -955,7 +963,7 @@ static int rec_read(const mp2_program *p, uint32_t lo, uint32_t hi, unit_rec *r)
     memset(r, 0, sizeof *r);
     r->bytes = p->pmem.bytes;
     r->buf = mp2_calloc((size_t)(hi - lo) * r->bytes, 1);
-    const pmem_units u = {r, rec_sink, rec_same, rec_place, rec_col};
+    const pmem_units u = {r, rec_sink, rec_same, rec_place, rec_col, rec_reserve, 1};
     int rc = trace_load_pmem_units(p, lo, hi, &u);
     for (unsigned i = 0; i < r->placed; i++) {
         rec_col(r, r->put[i].p, r->put[i].n, r->put[i].u, r->put[i].d, r->put[i].w);
@@ -963,6 +971,17 @@ static int rec_read(const mp2_program *p, uint32_t lo, uint32_t hi, unit_rec *r)
     }
     r->cols -= r->placed;
     return rc;
+}
+
+/* A consumer that keeps nothing, safe on any number of threads. */
+static void none_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v, uint32_t w)
+{
+    (void)ctx, (void)p, (void)n, (void)u, (void)v, (void)w;
+}
+
+static void none_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d, uint32_t w)
+{
+    (void)ctx, (void)p, (void)n, (void)u, (void)d, (void)w;
 }
 
 /* Bytes 0..51 of a chunked header, and an index, given back their CRCs after a change. */
@@ -1024,9 +1043,10 @@ static void test_columns_form(void **state)
         const uint32_t chunks = (hi - 1) / CC - lo / CC + 1;
         assert_int_equal(r.same, 3 * chunks);
         assert_int_equal(r.placed + r.cols, chunks);
-        unsigned whole = 0; /* the chunks all of whose PEs are read */
+        unsigned whole = 0; /* the chunks all of whose PEs are read: announced, then placed */
         for (uint32_t c0 = 0; c0 < CP; c0 += CC)
             whole += c0 >= lo && (c0 + CC < CP ? c0 + CC : CP) <= hi;
+        assert_int_equal(r.reserved, whole);
         assert_int_equal(r.placed, whole);
         assert_int_equal(r.sunk, 0);
         free(r.buf);
@@ -1049,15 +1069,18 @@ static void test_columns_form(void **state)
     uint8_t *f0;
     size_t n;
     assert_int_equal(mp2_read_file(ppath, &f0, &n), 0);
-    uint64_t ioff = 0, c1 = 0;
+    uint64_t ioff = 0, c1 = 0, e3 = 0, e10 = 0; /* chunk 1's start, chunks 3 and 10's ends */
     for (int i = 7; i >= 0; i--)
         ioff = ioff << 8 | f0[40 + i];
-    for (int i = 7; i >= 0; i--)
+    for (int i = 7; i >= 0; i--) {
         c1 = c1 << 8 | (uint64_t)f0[ioff + MP2_PMEM2_ENTRY + (uint64_t)i];
+        e3 = e3 << 8 | (uint64_t)f0[ioff + 4 * MP2_PMEM2_ENTRY + (uint64_t)i];
+        e10 = e10 << 8 | (uint64_t)f0[ioff + 11 * MP2_PMEM2_ENTRY + (uint64_t)i];
+    }
     snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=cols.pmem pes=%d bytes=%d crc32=0x%08x\n",
              CP, CB, pmem_crc(&a));
     write_text(tpath, text);
-    for (int m = 0; m < 4; m++) {
+    for (int m = 0; m < 6; m++) {
         uint8_t *f = mp2_malloc(n);
         memcpy(f, f0, n);
         const char *whole, *units;
@@ -1073,10 +1096,17 @@ static void test_columns_form(void **state)
             fix_crcs(f);
             whole = "chunk 2 (PEs 16..23): checksum mismatch: memory has CRC-32";
             units = "checksum mismatch: the chunks' memory has CRC-32";
-        } else {
+        } else if (m == 3) {
             f[20] = MP2_PMEM_F_COLS | MP2_PMEM_F_REGS;
             fix_crcs(f);
             whole = units = "unknown flags 0x12";
+        } else {
+            /* the registers' block of chunk 10 (the second pass, a later thread's), and with
+             * m 5 chunk 3's too: chunk 3 is said */
+            f[e10 - 3] ^= 0x40;
+            if (m == 5)
+                f[e3 - 3] ^= 0x40;
+            whole = units = m == 4 ? "chunk 10 (PEs 80..87): " : "chunk 3 (PEs 24..31): ";
         }
         FILE *fp = fopen(ppath, "wb");
         assert_non_null(fp);
@@ -1101,6 +1131,14 @@ static void test_columns_form(void **state)
             fail_msg("damage %d units: got %s want %s", m, errbuf, want);
         const char *nl = strchr(errbuf, '\n'); /* one line */
         assert_true(!nl || nl[1] == '\0');
+        /* on three threads: the same line */
+        char one[sizeof errbuf];
+        strcpy(one, errbuf);
+        const pmem_units three = {NULL, NULL, none_same, NULL, none_col, NULL, 3};
+        mp2_capture_errors(errbuf, sizeof errbuf);
+        assert_int_equal(trace_load_pmem_units(&p, 0, CP, &three), -1);
+        mp2_capture_errors(NULL, 0);
+        assert_string_equal(errbuf, one);
         trace_free(&p);
     }
     free(f0);

@@ -326,7 +326,7 @@ static void test_image_units(void **state)
  * trace_load_pmem_units; place counts the columns written straight into a slab. */
 typedef struct units_ld {
     pe_loader ld;
-    unsigned placed;
+    _Atomic unsigned placed; /* columns are put in from several threads */
 } units_ld;
 
 static void ul_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v, uint32_t w)
@@ -347,6 +347,11 @@ static void ul_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t 
     pe_load_column(&((units_ld *)ctx)->ld, p, n, u * MP2_PMEM_COL, d, w);
 }
 
+static void ul_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+{
+    pe_load_reserve(&((units_ld *)ctx)->ld, p, n, u * MP2_PMEM_COL, w);
+}
+
 static void ul_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
 {
     pe_load_put(&((units_ld *)ctx)->ld, off, data, n);
@@ -354,7 +359,8 @@ static void ul_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
 
 /* An image in columns loads into the same units as the same bytes put PE-major: which units
  * stay uniform, the shadow, every PE's bytes.  The image has 40 PEs more than the array and is
- * read from PE 0, 40 (not a chunk boundary: the first chunk is cut) and 16 (whole chunks).
+ * read from PE 0, 40 (not a chunk boundary: the first chunk is cut) and 16 (whole chunks), on
+ * one thread and on three.
  * Its units: 0 zero, 1 the same value everywhere, 2 the same within each chunk of 64 PEs, 3
  * different on every PE, 4 different on the last PE only, 5 on PE 0 only, 6 (10 bytes) on
  * the first PE of the second chunk only. */
@@ -395,20 +401,20 @@ static void test_image_columns(void **state)
     mp2_program prog;
     assert_int_equal(trace_load(&prog, tpath), 0);
     static const uint32_t firsts[] = {0, EXTRA, 16};
-    for (size_t f = 0; f < sizeof firsts / sizeof firsts[0]; f++) {
-        const uint32_t lo = firsts[f];
+    for (size_t f = 0; f < 2 * sizeof firsts / sizeof firsts[0]; f++) {
+        const uint32_t lo = firsts[f % 3], threads = f < 3 ? 1 : 3;
         mp2_pe want, got;
         pe_init(&want, &m);
         pe_init(&got, &m);
         pe_load_image(&want, img + (size_t)lo * BYTES, PES, BYTES);
         units_ld x = {{0}, 0};
         pe_load_begin(&x.ld, &got, 0, PES, BYTES);
-        const pmem_units units = {&x, ul_sink, ul_same, ul_place, ul_col};
+        const pmem_units units = {&x, ul_sink, ul_same, ul_place, ul_col, ul_reserve, threads};
         assert_int_equal(trace_load_pmem_units(&prog, lo, lo + PES, &units), 0);
         assert_true(x.placed > 0);
         for (uint32_t u = 0; u < got.units; u++) {
             if (pe_uniform_unit(&got, u) != pe_uniform_unit(&want, u))
-                fail_msg("from PE %u: unit %u uniform %d, PE-major %d", lo, u,
+                fail_msg("from PE %u, %u threads: unit %u uniform %d, PE-major %d", lo, threads, u,
                          pe_uniform_unit(&got, u), pe_uniform_unit(&want, u));
             if (pe_uniform_unit(&got, u))
                 assert_memory_equal(got.shadow + (size_t)u * MP2_UNIT,

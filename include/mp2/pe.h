@@ -177,6 +177,11 @@ void pe_load_same(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, const uint8
 void pe_load_column(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, const uint8_t *d,
                     uint32_t w);
 uint8_t *pe_load_place(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, uint32_t w);
+/* A column of those bytes of PEs [p, p + n) is to come: materialise the units it lies in now
+ * (as the first differing PE would), so that columns may then be put in from several threads
+ * at once (pe_load_place and pe_load_column on a materialised unit only write the PEs'
+ * bytes). */
+void pe_load_reserve(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, uint32_t w);
 /* Copy a whole image in: pes PEs (from PE 0) of bytes each (bytes may be less than
  * pmem_bytes). */
 void pe_load_image(mp2_pe *pe, const uint8_t *data, uint32_t pes, uint32_t bytes);

@@ -113,8 +113,10 @@ int sim_init_range(mp2_sim *s, const mp2_machine *m, const mp2_program *p, int t
                    uint32_t base, uint32_t pes);
 /* After sim_init with img NULL (or sim_init_range): read the trace's .pmem image of the
  * state's PEs straight into PE memory, with the checks of trace_load_pmem (no second copy of
- * a large image).  0 or -1 after one error line. */
-int sim_stream_image(mp2_sim *s);
+ * a large image); an image in columns is decoded on up to `threads` host threads.  The same
+ * PE memory, and the same error line if any, whatever the threads.  0 or -1 after one error
+ * line. */
+int sim_stream_image(mp2_sim *s, unsigned threads);
 /* Check a program against a machine (register numbers, branch targets, region names,
  * .machine and .output requirements).  0 or -1 with a message (bad input). */
 int sim_check_program(const mp2_machine *m, const mp2_program *p);

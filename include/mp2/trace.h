@@ -245,22 +245,28 @@ int trace_place_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
 int trace_stream_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
                             pmem_sink sink, void *ctx);
 /* The image of PEs [pe_lo, pe_hi) as units of PE memory, for a reader that keeps it that way
- * (the simulator).  An image in columns is handed on unit by unit, chunk by chunk in PE
- * order (within a chunk in unit order), PE indices p counted from pe_lo, u a unit of
- * MP2_PMEM_COL bytes (bytes [u MP2_PMEM_COL, + w)):
- *   same:  PEs [p, p + n) all hold the w bytes at v in unit u;
- *   place: where unit u of PEs [p, p + n) may be decoded to, n w bytes PE-major, or NULL
- *          (asked only of a whole chunk; then col is called);
- *   col:   unit u of PEs [p, p + n): PE p + i's w bytes at d + i w.
+ * (the simulator).  An image in columns is handed on unit by unit, PE indices p counted from
+ * pe_lo, u a unit of MP2_PMEM_COL bytes (bytes [u MP2_PMEM_COL, + w)), in two passes:
+ * first, on the calling thread, chunk by chunk in PE order and within a chunk in unit order,
+ *   same:    PEs [p, p + n) all hold the w bytes at v in unit u;
+ *   reserve: unit u of PEs [p, p + n) is a column, to come in the second pass (may be NULL);
+ * then the columns, on up to threads threads (0 or 1: the calling one), each thread a run of
+ * whole chunks (so the PEs two threads are given never meet), in PE order within its run:
+ *   place:   where unit u of PEs [p, p + n) may be decoded to, n w bytes PE-major, or NULL
+ *            (asked only of a whole chunk; then col is called);
+ *   col:     unit u of PEs [p, p + n): PE p + i's w bytes at d + i w.
  * Any other form goes to sink, as trace_stream_pmem_range.  The checks are those of
- * trace_stream_pmem_range; a whole read of columns checks each chunk's CRC and the header's
- * CRC against the index's memory CRCs.  0 or -1. */
+ * trace_stream_pmem_range, and a chunk at fault is the first in PE order whatever the
+ * threads; a whole read of columns checks each chunk's CRC and the header's CRC against the
+ * index's memory CRCs.  0 or -1. */
 typedef struct pmem_units {
     void *ctx;
     pmem_sink sink;
     void (*same)(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v, uint32_t w);
     uint8_t *(*place)(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w);
     void (*col)(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d, uint32_t w);
+    void (*reserve)(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w);
+    unsigned threads;
 } pmem_units;
 int trace_load_pmem_units(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
                           const pmem_units *units);

@@ -54,11 +54,18 @@ static void units_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint
     (void)v;
 }
 
+/* On the second pass's threads: a column of a chunk of the first half is placed in the
+ * scratch buffer (one thread's), any other given (col) */
 static uint8_t *units_place(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
 {
     fuzz_units *f = ctx;
     unit_inside(f, p, n, u, w);
-    return (size_t)n * w <= f->cap ? f->scratch : NULL;
+    return p == 0 && (size_t)n * w <= f->cap ? f->scratch : NULL;
+}
+
+static void units_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+{
+    unit_inside(ctx, p, n, u, w);
 }
 
 static void units_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d,
@@ -104,7 +111,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         }
         fuzz_units f = {hi - lo, p.pmem.bytes, NULL, (size_t)(hi - lo) * MP2_PMEM_COL};
         f.scratch = malloc(f.cap ? f.cap : 1);
-        const pmem_units units = {&f, sink_none, units_same, units_place, units_col};
+        const pmem_units units = {&f,        sink_none, units_same, units_place,
+                                  units_col, units_reserve, 2};
         if (f.scratch)
             trace_load_pmem_units(&p, lo, hi, &units);
         free(f.scratch);
