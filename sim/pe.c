@@ -114,8 +114,9 @@ static void materialise_head(mp2_pe *pe, uint32_t u, uint32_t upto)
     int zero = 1;
     for (unsigned i = 0; i < MP2_UNIT; i++)
         zero &= sh[i] == 0;
-    /* the unit's place in the arena: zeros already, and backed only where written */
-    uint8_t *slab = pe->arena + (size_t)u * pe->pes * MP2_UNIT;
+    /* the next place in the arena, in the order units are materialised (so that the huge
+     * pages backing the slabs are full ones): zeros already, and backed only where written */
+    uint8_t *slab = pe->arena + (size_t)pe->slabs * pe->pes * MP2_UNIT;
     if (!zero)
         for (uint32_t p = 0; p < upto; p++)
             memcpy(slab + (size_t)p * MP2_UNIT, sh, MP2_UNIT);

@@ -36,8 +36,9 @@ typedef struct mp2_pe {
     uint32_t units;        /* pmem_bytes / MP2_UNIT rounded up */
     uint32_t slabs;        /* units materialised */
     uint8_t *shadow;       /* units x MP2_UNIT bytes: what every PE holds in a uniform unit */
-    uint8_t *arena;        /* units x pes x MP2_UNIT bytes: unit u's slab, once materialised,
-                              at arena + u * pes * MP2_UNIT (mp2_zalloc: unbacked until then) */
+    uint8_t *arena;        /* units x pes x MP2_UNIT bytes: the slabs, pes x MP2_UNIT each, in
+                              the order the units were materialised (mp2_zalloc: unbacked
+                              until then) */
     struct mp2_memunit *unit;
     uint32_t *mask;        /* E-bit per PE as a word, 0 or 0xffffffff (what plural ops blend
                               with) */
