@@ -16,6 +16,7 @@
 #include "mp2/pestats.h"
 #include "mp2/sim.h"
 #include "mp2/util.h"
+#include "testutil.h"
 
 static int parse(const char *text, json *j, char *msg, size_t size)
 {
@@ -114,10 +115,7 @@ static void test_pestats(void **state)
     char tpath[128], ppath[128];
     snprintf(tpath, sizeof tpath, "%s/t.trace", dir);
     snprintf(ppath, sizeof ppath, "%s/t.pe.tsv", dir);
-    FILE *fp = fopen(tpath, "w");
-    assert_non_null(fp);
-    fputs(trace, fp);
-    fclose(fp);
+    test_write_text(tpath, trace);
     mp2_program p;
     assert_int_equal(trace_load(&p, tpath), 0);
     mp2_machine m;
@@ -153,17 +151,13 @@ static void test_pestats(void **state)
     trace_free(&p);
     /* errors */
     char msg[256];
-    fp = fopen(ppath, "w");
-    fputs("# mp2pe 1\n# trace=t machine=m pes=2 grid=2x1\npe\tx\ty\tpmem_high_water\t"
-          "enabled_cycles\n0\t0\t0\t1\t2\n2\t0\t0\t1\t2\n", fp);
-    fclose(fp);
+    test_write_text(ppath, "# mp2pe 1\n# trace=t machine=m pes=2 grid=2x1\npe\tx\ty\t"
+                           "pmem_high_water\tenabled_cycles\n0\t0\t0\t1\t2\n2\t0\t0\t1\t2\n");
     mp2_capture_errors(msg, sizeof msg);
     assert_int_equal(pestats_read(ppath, &ps), -1);
     mp2_capture_errors(NULL, 0);
     assert_non_null(strstr(msg, "t.pe.tsv:5: expected PE 1 at 1,0"));
-    fp = fopen(ppath, "w");
-    fputs("pe\tx\n", fp);
-    fclose(fp);
+    test_write_text(ppath, "pe\tx\n");
     mp2_capture_errors(msg, sizeof msg);
     assert_int_equal(pestats_read(ppath, &ps), -1);
     mp2_capture_errors(NULL, 0);

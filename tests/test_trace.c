@@ -15,6 +15,7 @@
 
 #include "mp2/trace.h"
 #include "mp2/util.h"
+#include "testutil.h"
 
 static char errbuf[1024];
 static char tmpdir[256];
@@ -40,14 +41,6 @@ static const char *bin_dir(void)
 {
     const char *b = getenv("BIN");
     return b && *b ? b : "bin";
-}
-
-static void write_text(const char *path, const char *text)
-{
-    FILE *fp = fopen(path, "w");
-    assert_non_null(fp);
-    fputs(text, fp);
-    fclose(fp);
 }
 
 /* Compare two programs: code, labels, names, directives, meta, comments. */
@@ -272,7 +265,7 @@ static void test_bad_traces(void **state)
         const bad_case *c = &bad_cases[i];
         char path[512], want[1024], cmd[1200], err[512];
         snprintf(path, sizeof path, "%s/bad%zu.trace", tmpdir, i);
-        write_text(path, c->text);
+        test_write_text(path, c->text);
 
         /* Through the library: the exact message. */
         mp2_program p;
@@ -446,7 +439,7 @@ static void test_bad_pmem(void **state)
         char tpath[512], text[512];
         snprintf(tpath, sizeof tpath, "%s/bad%zu.trace", tmpdir, i);
         snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=bad%zu.pmem pes=16 bytes=32 crc32=0\n", i);
-        write_text(tpath, text);
+        test_write_text(tpath, text);
         mp2_program p;
         assert_int_equal(trace_load(&p, tpath), 0);
         size_t seen = 0;
@@ -476,7 +469,7 @@ static void test_pmem_stream(void **state)
         snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=s%d.pmem pes=4096 bytes=300 crc32=0x%08x\n",
                  z, pmem_crc(&a));
         snprintf(tpath, sizeof tpath, "%s/s%d.trace", tmpdir, z);
-        write_text(tpath, text);
+        test_write_text(tpath, text);
         mp2_program p;
         assert_int_equal(trace_load(&p, tpath), 0);
         copy_ctx c = {mp2_calloc(4096 * 300, 1), 0};
@@ -515,7 +508,7 @@ static void test_pmem_directive_mismatch(void **state)
         snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=img.pmem pes=%u bytes=%u crc32=0x%08x\nhalt\n",
                  cases[i].pes, cases[i].bytes, cases[i].crc);
         snprintf(tpath, sizeof tpath, "%s/mm%zu.trace", tmpdir, i);
-        write_text(tpath, text);
+        test_write_text(tpath, text);
         mp2_program p;
         mp2_pmem_image img;
         assert_int_equal(trace_load(&p, tpath), 0);
@@ -619,14 +612,14 @@ static void test_pmem_named_by_directive(void **state)
     char tpath[512], ppath[512], want[1200];
     snprintf(tpath, sizeof tpath, "%s/named.trace", tmpdir);
     snprintf(ppath, sizeof ppath, "%s/named.pmem", tmpdir);
-    write_text(tpath, ".mp2trace 1\n; the image\n.pmem file=named.pmem pes=4 bytes=8 "
+    test_write_text(tpath, ".mp2trace 1\n; the image\n.pmem file=named.pmem pes=4 bytes=8 "
                       "crc32=0x1\n    halt\n");
     unlink(ppath);
     for (int k = 0; k < 3; k++) {
         if (k == 1)
-            write_text(ppath, "not a pmem file at all, but long enough for a header.....\n");
+            test_write_text(ppath, "not a pmem file at all, but long enough for a header.....\n");
         if (k == 2)
-            write_text(ppath, "MP2P");
+            test_write_text(ppath, "MP2P");
         mp2_program p;
         mp2_pmem_image img;
         assert_int_equal(trace_load(&p, tpath), 0);
@@ -764,7 +757,7 @@ static void write_ck_trace(const char *tpath, const char *pmem, uint32_t crc)
     char text[512];
     snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=%s pes=%d bytes=%d crc32=0x%08x\n",
              pmem, CK_PES, CK_BYTES, crc);
-    write_text(tpath, text);
+    test_write_text(tpath, text);
 }
 
 /* Range reads of chunked and single-stream images: every range, across chunk boundaries,
@@ -1030,7 +1023,7 @@ static void test_columns_form(void **state)
     pmem_free(&b);
     snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=cols.pmem pes=%d bytes=%d crc32=0x%08x\n",
              CP, CB, pmem_crc(&a));
-    write_text(tpath, text);
+    test_write_text(tpath, text);
     mp2_program p;
     assert_int_equal(trace_load(&p, tpath), 0);
     static const uint32_t ranges[][2] = {{0, CP}, {3, 5}, {8, 16}, {15, 41}, {99, CP}};
@@ -1055,7 +1048,7 @@ static void test_columns_form(void **state)
     /* another form through the units reader: its sink, PE-major */
     snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=lz4.pmem pes=%d bytes=%d crc32=0x%08x\n",
              CP, CB, pmem_crc(&a));
-    write_text(tpath, text);
+    test_write_text(tpath, text);
     assert_int_equal(trace_load(&p, tpath), 0);
     unit_rec r;
     assert_int_equal(rec_read(&p, 15, 41, &r), 0);
@@ -1079,7 +1072,7 @@ static void test_columns_form(void **state)
     }
     snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=cols.pmem pes=%d bytes=%d crc32=0x%08x\n",
              CP, CB, pmem_crc(&a));
-    write_text(tpath, text);
+    test_write_text(tpath, text);
     for (int m = 0; m < 6; m++) {
         uint8_t *f = mp2_malloc(n);
         memcpy(f, f0, n);

@@ -394,10 +394,7 @@ static void test_image_columns(void **state)
     assert_int_equal(pmem_writer_close(w, NULL), 0);
     snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=c.pmem pes=%u bytes=%d crc32=0x%08x\n",
              total, BYTES, crc);
-    FILE *fp = fopen(tpath, "w");
-    assert_non_null(fp);
-    fputs(text, fp);
-    fclose(fp);
+    test_write_text(tpath, text);
     mp2_program prog;
     assert_int_equal(trace_load(&prog, tpath), 0);
     static const uint32_t firsts[] = {0, EXTRA, 16};

@@ -1,9 +1,11 @@
 /* testutil.h — small helpers shared by the cmocka tests: a machine built in code (so unit
- * tests do not depend on the config files' values) and a deterministic random generator. */
+ * tests do not depend on the config files' values), a deterministic random generator and a
+ * text file written (include after cmocka.h). */
 #ifndef MP2_TESTUTIL_H
 #define MP2_TESTUTIL_H
 
 #include <stdint.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "mp2/machine.h"
@@ -43,6 +45,15 @@ static inline uint32_t test_rand(uint32_t *x)
     *x ^= *x >> 17;
     *x ^= *x << 5;
     return *x;
+}
+
+/* Write text to path (the test fails if it cannot). */
+static inline void test_write_text(const char *path, const char *text)
+{
+    FILE *fp = fopen(path, "w");
+    assert_non_null(fp);
+    fputs(text, fp);
+    fclose(fp);
 }
 
 #endif
