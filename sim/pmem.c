@@ -573,7 +573,6 @@ static int chunk_unread(const char *path, const chunked *c, uint32_t k)
  * max_stored bytes (unused when the image is held in memory), cs col_scratch bytes (for an
  * image in columns).  *crc_mem: the CRC-32 of its memory part (what the whole-image CRC is
  * combined from). */
-
 static int chunk_decode(const psrc *s, const char *path, const chunked *c, uint32_t k,
                         uint8_t *out, uint8_t *in, uint8_t *cs, uint32_t *crc_mem,
                         ZSTD_DCtx *zd)
