@@ -478,22 +478,22 @@ static int cols_decode(const chunked *c, uint32_t k, const uint8_t *src, size_t 
     const uint8_t *sv = src + head, *bp = sv + same;
     size_t bi = 0;
     for (uint32_t v = 0; v < units; v++) {
-        const uint32_t w = col_width(c->bytes, v);
+        const uint32_t w = col_width(c->bytes, v), at = v * MP2_PMEM_COL;
         if (!src[v]) {
             crc = mp2_crc32_more(crc, sv, w);
             if (a < b && u->same)
-                u->same(u->ctx, a - lo, b - a, v, sv, w);
+                u->same(u->ctx, a - lo, b - a, at, sv, w);
             sv += w;
             continue;
         }
         const uint32_t sz = rd32(src + tab + 4 * bi++);
-        uint8_t *dst = whole && u->place ? u->place(u->ctx, a - lo, n, v, w) : NULL;
+        uint8_t *dst = whole && u->place ? u->place(u->ctx, a - lo, n, at, w) : NULL;
         uint8_t *out = dst ? dst : scratch;
         if ((err->why = lz4_block(bp, sz, out, (size_t)n * w)) != NULL)
             return -1;
         crc = mp2_crc32_more(crc, out, (size_t)n * w);
         if (!dst && a < b)
-            u->col(u->ctx, a - lo, b - a, v, out + (size_t)(a - c0) * w, w);
+            u->col(u->ctx, a - lo, b - a, at, out + (size_t)(a - c0) * w, w);
         bp += sz;
     }
     if (c->flags & MP2_PMEM_F_REGS) {
@@ -535,19 +535,18 @@ typedef struct transposed {
     uint32_t bytes;
 } transposed;
 
-static void tr_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v, uint32_t w)
+static void tr_same(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *v, uint32_t w)
 {
     const transposed *t = ctx;
     for (uint32_t i = p; i < p + n; i++)
-        memcpy(t->out + (size_t)i * t->bytes + (size_t)u * MP2_PMEM_COL, v, w);
+        memcpy(t->out + (size_t)i * t->bytes + a, v, w);
 }
 
-static void tr_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d, uint32_t w)
+static void tr_col(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *d, uint32_t w)
 {
     const transposed *t = ctx;
     for (uint32_t i = 0; i < n; i++)
-        memcpy(t->out + (size_t)(p + i) * t->bytes + (size_t)u * MP2_PMEM_COL,
-               d + (size_t)i * w, w);
+        memcpy(t->out + (size_t)(p + i) * t->bytes + a, d + (size_t)i * w, w);
 }
 
 /* The first n of chunk k's stored bytes (n 0: all of them, *st): in the image held in
@@ -740,12 +739,12 @@ static int cols_plan(const psrc *s, const char *path, const chunked *c, uint32_t
     const uint32_t a = lo > c0 ? lo : c0, b = hi < c0 + n ? hi : c0 + n;
     const uint8_t *sv = src + head;
     for (uint32_t v = 0; v < col_units(c->bytes) && a < b; v++) {
-        const uint32_t w = col_width(c->bytes, v);
+        const uint32_t w = col_width(c->bytes, v), at = v * MP2_PMEM_COL;
         if (src[v]) {
             if (u->reserve)
-                u->reserve(u->ctx, a - lo, b - a, v, w);
+                u->reserve(u->ctx, a - lo, b - a, at, w);
         } else {
-            u->same(u->ctx, a - lo, b - a, v, sv, w);
+            u->same(u->ctx, a - lo, b - a, at, sv, w);
             sv += w;
         }
     }

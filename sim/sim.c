@@ -89,26 +89,26 @@ static void image_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
     pe_load_put(ctx, off, data, n);
 }
 
-static void image_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v,
+static void image_same(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *v,
                        uint32_t w)
 {
-    pe_load_same(ctx, p, n, u * MP2_PMEM_COL, v, w);
+    pe_load_same(ctx, p, n, a, v, w);
 }
 
-static uint8_t *image_place(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+static uint8_t *image_place(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
 {
-    return pe_load_place(ctx, p, n, u * MP2_PMEM_COL, w);
+    return pe_load_place(ctx, p, n, a, w);
 }
 
-static void image_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d,
+static void image_col(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *d,
                       uint32_t w)
 {
-    pe_load_column(ctx, p, n, u * MP2_PMEM_COL, d, w);
+    pe_load_column(ctx, p, n, a, d, w);
 }
 
-static void image_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+static void image_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
 {
-    pe_load_reserve(ctx, p, n, u * MP2_PMEM_COL, w);
+    pe_load_reserve(ctx, p, n, a, w);
 }
 
 int sim_stream_image(mp2_sim *s, unsigned threads)

@@ -904,41 +904,41 @@ typedef struct unit_rec {
     uint8_t *buf;
     uint32_t bytes;
     unsigned same, cols, sunk, placed, reserved;
-    struct { uint32_t p, n, u, w; uint8_t *d; } put[64];
+    struct { uint32_t p, n, a, w; uint8_t *d; } put[64];
 } unit_rec;
 
-static void rec_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v, uint32_t w)
+static void rec_same(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *v, uint32_t w)
 {
     unit_rec *r = ctx;
     for (uint32_t i = p; i < p + n; i++)
-        memcpy(r->buf + (size_t)i * r->bytes + u * MP2_PMEM_COL, v, w);
+        memcpy(r->buf + (size_t)i * r->bytes + a, v, w);
     r->same++;
 }
 
-static void rec_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d, uint32_t w)
+static void rec_col(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *d, uint32_t w)
 {
     unit_rec *r = ctx;
     for (uint32_t i = 0; i < n; i++)
-        memcpy(r->buf + (size_t)(p + i) * r->bytes + u * MP2_PMEM_COL, d + (size_t)i * w, w);
+        memcpy(r->buf + (size_t)(p + i) * r->bytes + a, d + (size_t)i * w, w);
     r->cols++;
 }
 
-static uint8_t *rec_place(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+static uint8_t *rec_place(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
 {
     unit_rec *r = ctx;
     if (r->placed == 64)
         return NULL;
     r->put[r->placed].p = p;
     r->put[r->placed].n = n;
-    r->put[r->placed].u = u;
+    r->put[r->placed].a = a;
     r->put[r->placed].w = w;
     return r->put[r->placed++].d = mp2_malloc((size_t)n * w);
 }
 
-static void rec_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+static void rec_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
 {
     unit_rec *r = ctx;
-    (void)p, (void)n, (void)u, (void)w;
+    (void)p, (void)n, (void)a, (void)w;
     assert_int_equal(r->placed, 0); /* the first pass comes before the whole chunks' columns */
     r->reserved++;
 }
@@ -959,7 +959,7 @@ static int rec_read(const mp2_program *p, uint32_t lo, uint32_t hi, unit_rec *r)
     const pmem_units u = {r, rec_sink, rec_same, rec_place, rec_col, rec_reserve, 1};
     int rc = trace_load_pmem_units(p, lo, hi, &u);
     for (unsigned i = 0; i < r->placed; i++) {
-        rec_col(r, r->put[i].p, r->put[i].n, r->put[i].u, r->put[i].d, r->put[i].w);
+        rec_col(r, r->put[i].p, r->put[i].n, r->put[i].a, r->put[i].d, r->put[i].w);
         free(r->put[i].d);
     }
     r->cols -= r->placed;
@@ -967,14 +967,14 @@ static int rec_read(const mp2_program *p, uint32_t lo, uint32_t hi, unit_rec *r)
 }
 
 /* A consumer that keeps nothing, safe on any number of threads. */
-static void none_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v, uint32_t w)
+static void none_same(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *v, uint32_t w)
 {
-    (void)ctx, (void)p, (void)n, (void)u, (void)v, (void)w;
+    (void)ctx, (void)p, (void)n, (void)a, (void)v, (void)w;
 }
 
-static void none_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d, uint32_t w)
+static void none_col(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *d, uint32_t w)
 {
-    (void)ctx, (void)p, (void)n, (void)u, (void)d, (void)w;
+    (void)ctx, (void)p, (void)n, (void)a, (void)d, (void)w;
 }
 
 /* Bytes 0..51 of a chunked header, and an index, given back their CRCs after a change. */

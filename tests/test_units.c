@@ -329,27 +329,27 @@ typedef struct units_ld {
     _Atomic unsigned placed; /* columns are put in from several threads */
 } units_ld;
 
-static void ul_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v, uint32_t w)
+static void ul_same(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *v, uint32_t w)
 {
-    pe_load_same(&((units_ld *)ctx)->ld, p, n, u * MP2_PMEM_COL, v, w);
+    pe_load_same(&((units_ld *)ctx)->ld, p, n, a, v, w);
 }
 
-static uint8_t *ul_place(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+static uint8_t *ul_place(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
 {
     units_ld *x = ctx;
-    uint8_t *d = pe_load_place(&x->ld, p, n, u * MP2_PMEM_COL, w);
+    uint8_t *d = pe_load_place(&x->ld, p, n, a, w);
     x->placed += d != NULL;
     return d;
 }
 
-static void ul_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d, uint32_t w)
+static void ul_col(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *d, uint32_t w)
 {
-    pe_load_column(&((units_ld *)ctx)->ld, p, n, u * MP2_PMEM_COL, d, w);
+    pe_load_column(&((units_ld *)ctx)->ld, p, n, a, d, w);
 }
 
-static void ul_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+static void ul_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
 {
-    pe_load_reserve(&((units_ld *)ctx)->ld, p, n, u * MP2_PMEM_COL, w);
+    pe_load_reserve(&((units_ld *)ctx)->ld, p, n, a, w);
 }
 
 static void ul_sink(void *ctx, size_t off, const uint8_t *data, size_t n)

@@ -246,26 +246,29 @@ int trace_stream_pmem_range(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi
                             pmem_sink sink, void *ctx);
 /* The image of PEs [pe_lo, pe_hi) as units of PE memory, for a reader that keeps it that way
  * (the simulator).  An image in columns is handed on unit by unit, PE indices p counted from
- * pe_lo, u a unit of MP2_PMEM_COL bytes (bytes [u MP2_PMEM_COL, + w)), in two passes:
- * first, on the calling thread, chunk by chunk in PE order and within a chunk in unit order,
- *   same:    PEs [p, p + n) all hold the w bytes at v in unit u;
- *   reserve: unit u of PEs [p, p + n) is a column, to come in the second pass (may be NULL);
- * then the columns, on up to threads threads (0 or 1: the calling one), each thread a run of
- * whole chunks (so the PEs two threads are given never meet), in PE order within its run:
- *   place:   where unit u of PEs [p, p + n) may be decoded to, n w bytes PE-major, or NULL
+ * pe_lo, the unit bytes [a, a + w) of each PE (a a multiple of MP2_PMEM_COL, w at most it),
+ * in two passes: first, on the calling thread, chunk by chunk in PE order and within a chunk
+ * in unit order,
+ *   same:    PEs [p, p + n) all hold the w bytes at v there;
+ *   reserve: the unit of PEs [p, p + n) is a column, to come in the second pass (may be NULL);
+ *   (and col, below, for a chunk the range cuts: it is decoded whole in this pass)
+ * then the other chunks' columns, on up to threads threads (0 or 1: the calling one), each
+ * thread a run of whole chunks (so the PEs two threads are given never meet), in PE order
+ * within its run:
+ *   place:   where the unit of PEs [p, p + n) may be decoded to, n w bytes PE-major, or NULL
  *            (asked only of a whole chunk; then col is called);
- *   col:     unit u of PEs [p, p + n): PE p + i's w bytes at d + i w.
+ *   col:     the unit of PEs [p, p + n): PE p + i's w bytes at d + i w.
  * Any other form goes to sink, as trace_stream_pmem_range.  The checks are those of
- * trace_stream_pmem_range, and a chunk at fault is the first in PE order whatever the
- * threads; a whole read of columns checks each chunk's CRC and the header's CRC against the
- * index's memory CRCs.  0 or -1. */
+ * trace_stream_pmem_range, and a chunk at fault is said the same way whatever the threads
+ * (the first in PE order of the first pass, else of the second); a whole read of columns
+ * checks each chunk's CRC and the header's CRC against the index's memory CRCs.  0 or -1. */
 typedef struct pmem_units {
     void *ctx;
     pmem_sink sink;
-    void (*same)(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v, uint32_t w);
-    uint8_t *(*place)(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w);
-    void (*col)(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d, uint32_t w);
-    void (*reserve)(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w);
+    void (*same)(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *v, uint32_t w);
+    uint8_t *(*place)(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t w);
+    void (*col)(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *d, uint32_t w);
+    void (*reserve)(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t w);
     unsigned threads;
 } pmem_units;
 int trace_load_pmem_units(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,

@@ -40,41 +40,40 @@ typedef struct fuzz_units {
     size_t cap;
 } fuzz_units;
 
-static void unit_inside(const fuzz_units *f, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+static void unit_inside(const fuzz_units *f, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
 {
     if (n == 0 || (uint64_t)p + n > f->pes || w == 0 || w > MP2_PMEM_COL ||
-        (uint64_t)u * MP2_PMEM_COL + w > f->bytes)
+        a % MP2_PMEM_COL || (uint64_t)a + w > f->bytes)
         abort();
 }
 
-static void units_same(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *v,
+static void units_same(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *v,
                        uint32_t w)
 {
-    unit_inside(ctx, p, n, u, w);
+    unit_inside(ctx, p, n, a, w);
     (void)v;
 }
 
-/* On the second pass's threads: a column of a chunk of the first half is placed in the
- * scratch buffer (one thread's), any other given (col) */
-static uint8_t *units_place(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+/* On the second pass's threads: a column of the range's first chunk (one thread decodes it)
+ * is placed in the scratch buffer, any other given (col) */
+static uint8_t *units_place(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
 {
     fuzz_units *f = ctx;
-    unit_inside(f, p, n, u, w);
+    unit_inside(f, p, n, a, w);
     return p == 0 && (size_t)n * w <= f->cap ? f->scratch : NULL;
 }
 
-static void units_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t u, uint32_t w)
+static void units_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
 {
-    unit_inside(ctx, p, n, u, w);
+    unit_inside(ctx, p, n, a, w);
 }
 
-static void units_col(void *ctx, uint32_t p, uint32_t n, uint32_t u, const uint8_t *d,
+static void units_col(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *d,
                       uint32_t w)
 {
-    fuzz_units *f = ctx;
-    unit_inside(f, p, n, u, w);
-    if (n > 1 && (d[0] ^ d[(size_t)n * w - 1]) == 0x100) /* read its last byte */
-        abort();
+    unit_inside(ctx, p, n, a, w);
+    volatile uint8_t last = d[(size_t)n * w - 1]; /* its last byte is readable */
+    (void)last;
 }
 
 static uint32_t le32(const uint8_t *p)
