@@ -320,17 +320,13 @@ void pe_load_reserve(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, uint32_t
 
 uint8_t *pe_load_place(pe_loader *ld, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
 {
-    mp2_pe *pe = ld->pe;
-    const uint32_t u = a >> MP2_UNIT_SHIFT;
-    MP2_ASSERT((uint64_t)a + w <= ld->bytes && (uint64_t)p + n <= ld->hi - ld->lo);
     if (w != MP2_UNIT || (a & (MP2_UNIT - 1)))
         return NULL;
-    if (pe_uniform_unit(pe, u)) {
-        if (ld->define && p == 0)
-            return NULL; /* its first PE's bytes define the shadow first (pe_load_column) */
-        load_materialise(ld, u, ld->lo + p);
-    }
-    return pe_byte(pe, ld->lo + p, a);
+    /* a uniform unit's first PE's bytes define the shadow first (pe_load_column) */
+    if (ld->define && p == 0 && pe_uniform_unit(ld->pe, a >> MP2_UNIT_SHIFT))
+        return NULL;
+    pe_load_reserve(ld, p, n, a, w);
+    return pe_byte(ld->pe, ld->lo + p, a);
 }
 
 void pe_load_put(pe_loader *ld, size_t off, const uint8_t *data, size_t n)

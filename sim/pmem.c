@@ -782,18 +782,17 @@ static int cols_read(const psrc *s, const char *path, const chunked *c, uint32_t
     nj = nj < k1 - k0 ? nj : k1 - k0;
     col_job jobs[MAX_JOBS];
     pthread_t tid[MAX_JOBS];
+    int started[MAX_JOBS] = {0};
     for (uint32_t t = 0; t < nj; t++) {
         jobs[t] = (col_job){s, c, u, lo, hi, k0 + (k1 - k0) * t / nj,
                             k0 + (k1 - k0) * (t + 1) / nj, UINT32_MAX, 0, {NULL, 0, 0}};
-        if (t > 0 && pthread_create(&tid[t], NULL, col_job_run, &jobs[t]) != 0)
-            jobs[t].bad = UINT32_MAX - 1; /* no thread: run it here below */
+        started[t] = t > 0 && pthread_create(&tid[t], NULL, col_job_run, &jobs[t]) == 0;
     }
-    col_job_run(&jobs[0]);
-    for (uint32_t t = 1; t < nj; t++) {
-        if (jobs[t].bad == UINT32_MAX - 1)
-            col_job_run(&jobs[t]);
-        else
+    for (uint32_t t = 0; t < nj; t++) { /* the first run, and any no thread took, here */
+        if (started[t])
             pthread_join(tid[t], NULL);
+        else
+            col_job_run(&jobs[t]);
     }
     for (uint32_t t = 0; t < nj; t++)
         if (jobs[t].bad != UINT32_MAX)
