@@ -35,6 +35,7 @@ struct rtr_target {
 };
 
 enum { RTR_PATTERNS = 8 };
+enum { RTR_RANGES_MAX = 64, RTR_RANGES_PER_THREAD = 8 }; /* a PE-memory operation's ranges */
 
 /* A source port with pending requests in the arbitration's first part: the pending ones
  * (bit i its i-th request), the port, its first request's index in the queue. */
@@ -61,6 +62,17 @@ struct rtr_arb {
     uint32_t *ucnt;             /* store: per (unit, destination range), zero between ops */
     uint32_t ucap;              /* units ucnt has room for */
     uint32_t tepoch;
+    /* The plan of the last store (order, won, its ranges, its collisions): a store with the
+     * same E-bits, target and address columns as that one (the second of two values sent to
+     * the same places, at another offset) has the same plan, as what a sender wins depends
+     * only on the addresses' distances.  The columns are kept to compare with. */
+    uint32_t *pdest, *paddr;    /* the target and address columns the plan was made for */
+    uint8_t *pact;              /* and the E-bits */
+    int pvalid;
+    unsigned pwidth;
+    uint32_t pimm, pR, pshift, pns, pamin, pamax; /* offset, ranges, senders, lowest/highest address */
+    uint64_t pcoll;             /* its collisions */
+    uint32_t pseg[RTR_RANGES_MAX + 1];
     struct rtr_live *lv;        /* first part: the source ports with pending requests */
     uint64_t *pmask;            /* per source port: its pending requests, bit i the i-th */
     uint8_t *taken;             /* first part: per destination port, claimed this round */
@@ -104,6 +116,9 @@ void rtr_free_scratch(mp2_net *n)
     free(a->order);
     free(a->won);
     free(a->ucnt);
+    free(a->pdest);
+    free(a->paddr);
+    free(a->pact);
     free(a->lv);
     free(a->pmask);
     free(a->taken);
@@ -138,6 +153,9 @@ static struct rtr_arb *arb_get(mp2_net *n, uint32_t nports)
     a->mlist = mp2_calloc(pes, sizeof *a->mlist);
     a->order = mp2_calloc(pes, sizeof *a->order);
     a->won = mp2_calloc(pes, sizeof *a->won);
+    a->pdest = mp2_calloc(pes, sizeof *a->pdest);
+    a->paddr = mp2_calloc(pes, sizeof *a->paddr);
+    a->pact = mp2_calloc(pes, sizeof *a->pact);
     a->lv = mp2_calloc(nports, sizeof *a->lv);
     a->pmask = mp2_calloc(nports, sizeof *a->pmask);
     a->taken = mp2_calloc(nports, sizeof *a->taken);
@@ -565,8 +583,6 @@ static uint64_t route_memo(mp2_net *n, uint32_t changed, mp2_netstats *st)
  * count is the serial one for any number of threads.  The arbitration is serial by nature
  * (the rounds of the whole pattern); as one item it overlaps the data movement instead of
  * adding to it. */
-enum { RTR_RANGES_MAX = 64, RTR_RANGES_PER_THREAD = 8 };
-
 typedef struct rtr_job {
     mp2_net *n;
     void (*item)(struct rtr_job *j, uint32_t i);
@@ -812,17 +828,45 @@ static void store_item(rtr_job *j, uint32_t i)
     }
 }
 
-int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
-              const uint32_t *dest, const uint32_t *addr, uint32_t imm, const uint32_t *val,
-              const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
-              mp2_netstats *st)
+/* Whether the last store's plan holds for this one: the same width and ranges, E-bits, target
+ * and address of every PE (the columns compared whole, inactive PEs' words too: one pass that
+ * needs no mask). */
+static int plan_holds(const struct rtr_arb *a, unsigned width, uint32_t R, uint32_t shift,
+                      const uint32_t *dest, const uint32_t *addr, const uint8_t *active,
+                      uint32_t pes)
 {
-    const mp2_machine *m = n->m;
-    const uint32_t pes = m->pes, pmem_bytes = pe->pmem_bytes;
-    uint32_t R;
-    const uint32_t shift = job_shift(n, &R);
-    struct rtr_arb *arb = arb_get(n, pes / (m->cluster_x * m->cluster_y));
-    MP2_ASSERT(width >= 1 && width <= 4);
+    return a->pvalid && a->pwidth == width && a->pR == R && a->pshift == shift &&
+           memcmp(a->pact, active, pes) == 0 &&
+           memcmp(a->pdest, dest, (size_t)pes * sizeof *dest) == 0 &&
+           memcmp(a->paddr, addr, (size_t)pes * sizeof *addr) == 0;
+}
+
+/* The units a store's ns senders (slist) write into materialised, bytes amin .. amax + width - 1
+ * between them.  Once a frame's arrays are in use every unit from the lowest to the highest
+ * one written usually is already: then one look along them, else each sender's. */
+static void store_materialise(mp2_pe *pe, const uint32_t *slist, uint32_t ns,
+                              const uint32_t *addr, uint32_t imm, unsigned width,
+                              uint32_t amin, uint32_t amax)
+{
+    if (ns == 0)
+        return;
+    int ready = 1;
+    const uint64_t last = ((uint64_t)amax + width - 1) >> MP2_UNIT_SHIFT;
+    for (uint64_t u = amin >> MP2_UNIT_SHIFT; ready && u <= last && u < pe->units; u++)
+        ready = !pe_uniform_unit(pe, (uint32_t)u);
+    for (uint32_t i = 0; !ready && i < ns; i++)
+        pe_materialise_access(pe, addr[slist[i]] + imm, width);
+}
+
+/* A store's plan (rtr_store), made afresh: the senders in *ns (slist, ascending), sorted by
+ * destination range, then unit (order, j->seg), the bytes each wins (won), the collisions
+ * (returned), the lowest and highest address written to in *amin, *amax. */
+static uint64_t store_plan(mp2_net *n, const mp2_pe *pe, unsigned width, const uint32_t *dest,
+                           const uint32_t *addr, uint32_t imm, const uint8_t *active,
+                           rtr_job *j, uint32_t *ns_out, uint32_t *amin_out, uint32_t *amax_out)
+{
+    const uint32_t pes = n->m->pes, R = j->R, shift = j->shift;
+    struct rtr_arb *arb = n->arb;
     /* ucnt: per unit u and destination range r, at u * R + r */
     if (arb->ucap < (uint64_t)pe->units * R) {
         free(arb->ucnt);
@@ -840,23 +884,17 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     uint32_t *snext = arb->snext, *slist = arb->slist;
     uint32_t *mlist = arb->mlist, *order = arb->order, *ucnt = arb->ucnt;
     uint8_t *won = arb->won;
-    /* Check every active request (target PE in range, [addr + imm, + width) inside memory;
-     * the first bad PE faults) and write the routing pattern over the memo's (route_keys);
-     * then one pass over the active PEs: count the senders per target (chaining each
-     * target's senders in PE order) and per unit of memory and destination range.  The
-     * columns may alias each other: the writes below go to memory, never to the register
-     * columns, so reading them as we go is safe. */
-    uint32_t ns = 0, nm = 0, diff, words, umin = UINT32_MAX, umax = 0;
-    if (route_keys(n, dest, addr, imm, width, pmem_bytes, active, &words, &diff))
-        return mem_fault(n, dest, addr, imm, width, pmem_bytes, active, bad_pe, bad_kind);
+    uint64_t coll = 0;
+    /* One pass over the active PEs: count the senders per target (chaining each target's
+     * senders in PE order) and per unit of memory and destination range. */
+    uint32_t ns = 0, nm = 0, amin = UINT32_MAX, amax = 0;
     for (uint32_t p = 0; p < pes; p++) {
         if (!active[p])
             continue;
         const uint32_t t = dest[p], a = addr[p] + imm;
-        const uint32_t u = a >> MP2_UNIT_SHIFT;
-        ucnt[(size_t)u * R + (t >> shift)]++;
-        umin = u < umin ? u : umin;
-        umax = u > umax ? u : umax;
+        ucnt[(size_t)(a >> MP2_UNIT_SHIFT) * R + (t >> shift)]++;
+        amin = a < amin ? a : amin;
+        amax = a > amax ? a : amax;
         struct rtr_target *g = &tg[t];
         if (g->mark != ep) {
             g->mark = ep;
@@ -871,15 +909,6 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
         won[p] = full;
         slist[ns++] = p;
     }
-    /* The units written into, materialised (after the count: it does not depend on them).
-     * Once a frame's arrays are in use every unit from the lowest to the highest one written
-     * (a sender's last byte may lie in the unit after) usually is already: then one look
-     * along them, else each sender's. */
-    int ready = ns > 0;
-    for (uint32_t u = umin; ready && u <= umax + 1 && u < pe->units; u++)
-        ready = !pe_uniform_unit(pe, u);
-    for (uint32_t i = 0; !ready && i < ns; i++)
-        pe_materialise_access(pe, addr[slist[i]] + imm, width);
     /* The bytes each sender of a target with several wins.  Per byte, the lowest-numbered
      * sender wins; a sender that loses any byte to a lower one, at the same address or an
      * overlapping unaligned one, counts one collision and writes only the bytes it won.
@@ -903,17 +932,17 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     for (uint32_t g = 0; g < nm; g++) {
         const uint32_t t = mlist[g], k = tg[t].cnt;
         uint32_t seen[16]; /* the addresses of the group's senders so far */
-        for (uint32_t j = 0, q = tg[t].first; j < k; j++, q = snext[q]) {
+        for (uint32_t i = 0, q = tg[t].first; i < k; i++, q = snext[q]) {
             const uint32_t a = addr[q] + imm;
             unsigned w = full;
             if (k <= 16) {
                 /* each earlier range [b, b + width), without branches: the distance b - a
                  * (or a - b) is out of range, 4 in the tables, unless they overlap */
-                for (uint32_t e = 0; e < j; e++) {
+                for (uint32_t e = 0; e < i; e++) {
                     const uint32_t b = seen[e], up = b - a, down = a - b;
                     w &= keep_up[up < 4 ? up : 4] & keep_down[down < 4 ? down : 4];
                 }
-                seen[j] = a;
+                seen[i] = a;
             } else {
                 for (unsigned c = 0; c < width;) {
                     const uint32_t ab = a + c, wd = ab >> 2, first = ab & 3;
@@ -926,30 +955,86 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
                 }
             }
             won[q] = (uint8_t)w;
-            if (w != full && st)
-                st->router_collisions++;
+            coll += w != full;
         }
     }
     /* The senders by destination range, then unit (PE order within one): a counting sort. */
-    rtr_job j = {.n = n, .R = R, .shift = shift, .pe = pe, .width = width, .tgt = dest,
-                 .addr = addr, .val = val, .order = order, .active = active, .won = won,
-                 .imm = imm};
+    const uint32_t umin = amin >> MP2_UNIT_SHIFT, umax = amax >> MP2_UNIT_SHIFT;
     uint32_t pos = 0;
     for (uint32_t r = 0; r < R; r++) {
-        j.seg[r] = pos;
+        j->seg[r] = pos;
         for (uint32_t u = umin; ns && u <= umax; u++) {
             const uint32_t c = ucnt[(size_t)u * R + r];
             ucnt[(size_t)u * R + r] = pos;
             pos += c;
         }
     }
-    j.seg[R] = pos;
+    j->seg[R] = pos;
     for (uint32_t i = 0; i < ns; i++) {
         const uint32_t p = slist[i], u = (addr[p] + imm) >> MP2_UNIT_SHIFT;
         order[ucnt[(size_t)u * R + (dest[p] >> shift)]++] = p;
     }
     if (ns)
         memset(ucnt + (size_t)umin * R, 0, (size_t)(umax - umin + 1) * R * sizeof *ucnt);
+    /* kept for the next store */
+    memcpy(arb->pact, active, pes);
+    memcpy(arb->pdest, dest, (size_t)pes * sizeof *dest);
+    memcpy(arb->paddr, addr, (size_t)pes * sizeof *addr);
+    memcpy(arb->pseg, j->seg, (size_t)(R + 1) * sizeof *j->seg);
+    arb->pvalid = 1;
+    arb->pwidth = width;
+    arb->pR = R;
+    arb->pshift = shift;
+    arb->pimm = imm;
+    arb->pns = ns;
+    arb->pamin = amin;
+    arb->pamax = amax;
+    arb->pcoll = coll;
+    *ns_out = ns;
+    *amin_out = amin;
+    *amax_out = amax;
+    return coll;
+}
+
+int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
+              const uint32_t *dest, const uint32_t *addr, uint32_t imm, const uint32_t *val,
+              const uint8_t *active, uint64_t *cycles, uint32_t *bad_pe, int *bad_kind,
+              mp2_netstats *st)
+{
+    const mp2_machine *m = n->m;
+    const uint32_t pes = m->pes, pmem_bytes = pe->pmem_bytes;
+    uint32_t R;
+    const uint32_t shift = job_shift(n, &R);
+    struct rtr_arb *arb = arb_get(n, pes / (m->cluster_x * m->cluster_y));
+    MP2_ASSERT(width >= 1 && width <= 4);
+    /* Check every active request (target PE in range, [addr + imm, + width) inside memory;
+     * the first bad PE faults) and write the routing pattern over the memo's (route_keys).
+     * The columns may alias each other: the writes below go to memory, never to the register
+     * columns, so reading them as we go is safe. */
+    uint32_t diff, words;
+    if (route_keys(n, dest, addr, imm, width, pmem_bytes, active, &words, &diff))
+        return mem_fault(n, dest, addr, imm, width, pmem_bytes, active, bad_pe, bad_kind);
+    rtr_job j = {.n = n, .R = R, .shift = shift, .pe = pe, .width = width, .tgt = dest,
+                 .addr = addr, .val = val, .order = arb->order, .active = active,
+                 .won = arb->won, .imm = imm};
+    uint32_t ns, amin, amax;
+    uint64_t coll;
+    if (plan_holds(arb, width, R, shift, dest, addr, active, pes)) {
+        /* every address moved by the same distance (both in PE memory, which is under 2^31
+         * bytes: imm - pimm as a signed number), the order of the senders stays good */
+        const uint32_t delta = imm - arb->pimm;
+        ns = arb->pns;
+        amin = arb->pamin + delta;
+        amax = arb->pamax + delta;
+        coll = arb->pcoll;
+        memcpy(j.seg, arb->pseg, (size_t)(R + 1) * sizeof *j.seg);
+    } else {
+        coll = store_plan(n, pe, width, dest, addr, imm, active, &j, &ns, &amin, &amax);
+    }
+    /* the units written into, materialised (the plan does not depend on them) */
+    store_materialise(pe, arb->slist, ns, addr, imm, width, amin, amax);
+    if (st)
+        st->router_collisions += coll;
     j.arb = memo_stale(n, diff);
     job_run(&j, store_item, (uint32_t)j.arb + R);
     uint64_t rounds = memo_rounds(n, st);

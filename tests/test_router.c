@@ -690,6 +690,36 @@ static void thread_run(void *ctx, mp2_task_fn *fn, void *arg)
         pthread_join(tid[t], NULL);
 }
 
+/* One store checked against the reference (want, want_hw: every PE's memory and high-water
+ * mark so far, updated): memory, high-water marks, collisions, words, rounds and conflicts.
+ * Returns its collisions. */
+static uint64_t store_and_check(rig *r, mp2_pe *pe, uint32_t BYTES, unsigned width,
+                                const uint32_t *addr, uint32_t imm, const uint32_t *val,
+                                uint8_t *want, uint32_t *want_hw, uint8_t *got)
+{
+    const uint32_t P = r->m.pes;
+    uint64_t want_coll = 0, want_rounds, want_conf, cyc;
+    reference_store(&r->m, BYTES, width, r->dest, addr, imm, val, r->act, want, want_hw,
+                    &want_coll);
+    reference_rounds(&r->m, r->dest, r->act, &want_rounds, &want_conf);
+    mp2_netstats st = {0};
+    uint32_t bad, words = 0;
+    int bkind;
+    assert_int_equal(rtr_store(r->n, pe, width, r->dest, addr, imm, val, r->act, &cyc, &bad,
+                               &bkind, &st), 0);
+    for (uint32_t p = 0; p < P; p++) {
+        words += r->act[p];
+        pe_read(pe, p, 0, got, BYTES);
+        assert_memory_equal(got, want + (size_t)p * BYTES, BYTES);
+        assert_int_equal(pe->hw[p], want_hw[p]);
+    }
+    assert_int_equal(st.router_collisions, want_coll);
+    assert_int_equal(st.router_words, words);
+    assert_int_equal(st.router_rounds, want_rounds);
+    assert_int_equal(st.router_conflicts, want_conf);
+    return want_coll;
+}
+
 /* Random stores (permutations, groups, hot targets, all to one; aligned, straddling and
  * overlapping addresses; partial E-bits; aliased columns) give the reference's memory,
  * high-water marks and counts; with `threads` host threads (1: none) as with none. */
@@ -742,29 +772,25 @@ static void store_matches_reference(unsigned threads)
         } else if (step % 7 == 6) {
             val = r.dest;
         }
-        uint64_t want_coll = 0, want_rounds, want_conf, cyc;
-        reference_store(&r.m, BYTES, width, r.dest, addr, imm, val, r.act, want, want_hw,
-                        &want_coll);
-        reference_rounds(&r.m, r.dest, r.act, &want_rounds, &want_conf);
-        mp2_netstats st = {0};
-        uint32_t bad, words = 0;
-        int bkind;
-        assert_int_equal(rtr_store(r.n, &pe, width, r.dest, addr, imm, val, r.act, &cyc, &bad,
-                                   &bkind, &st), 0);
-        for (uint32_t p = 0; p < P; p++) {
-            words += r.act[p];
-            pe_read(&pe, p, 0, got, BYTES);
-            assert_memory_equal(got, want + (size_t)p * BYTES, BYTES);
-            assert_int_equal(pe.hw[p], want_hw[p]);
-        }
-        assert_int_equal(st.router_collisions, want_coll);
-        assert_int_equal(st.router_words, words);
-        assert_int_equal(st.router_rounds, want_rounds);
-        assert_int_equal(st.router_conflicts, want_conf);
+        const uint64_t want_coll = store_and_check(&r, &pe, BYTES, width, addr, imm, val, want,
+                                                   want_hw, got);
         if (kind == 2 || kind == 3)
             assert_true(want_coll > 0);
         if (kind == 0)
             assert_int_equal(want_coll, 0);
+        /* The same columns again (the plan of the last store holds): other values, at the same
+         * offset or 5 bytes lower (the units cut elsewhere).  Then one sender's address moved,
+         * then one PE's E-bit flipped: a new plan each. */
+        for (uint32_t p = 0; p < P; p++)
+            r.val[p] = test_rand(&x);
+        const uint32_t imm2 = imm ? imm - 5 : 0;
+        assert_int_equal(store_and_check(&r, &pe, BYTES, width, addr, imm2, r.val, want,
+                                         want_hw, got), want_coll);
+        const uint32_t q = test_rand(&x) % P;
+        addr[q] = r.act[q] && addr[q] > 0 ? addr[q] - 1 : addr[q];
+        (void)store_and_check(&r, &pe, BYTES, width, addr, imm2, r.val, want, want_hw, got);
+        r.act[q] = !r.act[q];
+        (void)store_and_check(&r, &pe, BYTES, width, addr, imm2, r.val, want, want_hw, got);
     }
     free(addr);
     free(perm);
