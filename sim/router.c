@@ -35,6 +35,7 @@ struct rtr_target {
 };
 
 enum { RTR_PATTERNS = 8 };
+enum { RTR_WORDS = 4 }; /* arbitration by ports: up to 64 x RTR_WORDS rounds */
 enum { RTR_RANGES_MAX = 64, RTR_RANGES_PER_THREAD = 8 }; /* a PE-memory operation's ranges */
 
 /* A source port with pending requests in the arbitration's first part: the pending ones
@@ -76,6 +77,9 @@ struct rtr_arb {
     struct rtr_live *lv;        /* first part: the source ports with pending requests */
     uint64_t *pmask;            /* per source port: its pending requests, bit i the i-th */
     uint8_t *taken;             /* first part: per destination port, claimed this round */
+    uint64_t *claimed;          /* by ports: per destination port, the rounds it is claimed in
+                                   (W words of 64 rounds) */
+    uint32_t words;             /* by ports: the words of rounds to try first */
     /* The last routing's pattern and result: the rounds depend only on which source PE
      * sends to which destination port, so a repeated pattern (two values sent along the same
      * targets under the same E-bits) is not arbitrated again. */
@@ -122,6 +126,7 @@ void rtr_free_scratch(mp2_net *n)
     free(a->lv);
     free(a->pmask);
     free(a->taken);
+    free(a->claimed);
     free(a->mkey);
     for (unsigned i = 0; i < RTR_PATTERNS; i++)
         free(a->pat[i].key);
@@ -159,6 +164,8 @@ static struct rtr_arb *arb_get(mp2_net *n, uint32_t nports)
     a->lv = mp2_calloc(nports, sizeof *a->lv);
     a->pmask = mp2_calloc(nports, sizeof *a->pmask);
     a->taken = mp2_calloc(nports, sizeof *a->taken);
+    a->claimed = mp2_calloc((size_t)nports * RTR_WORDS, sizeof *a->claimed);
+    a->words = 1;
     a->mkey = mp2_calloc(pes, sizeof *a->mkey);
     n->arb = a;
     return a;
@@ -408,6 +415,62 @@ static uint64_t arbitrate(mp2_net *n, const uint32_t *key, mp2_netstats *st)
     return rounds;
 }
 
+/* The same arbitration, port by port instead of round by round, for a pattern that needs at
+ * most 64 W rounds (W <= RTR_WORDS): returns 0 with the rounds in *rounds and the conflicts
+ * in *conflicts, or -1 (a port found no free round among them: the caller tries more, or
+ * arbitrates round by round).
+ *
+ * A port's choices in round r depend only on which destination ports the lower ports claimed
+ * in round r and on its own earlier rounds, so the ports can be taken in port order, each
+ * through all its rounds, with per destination port the rounds lower ports claimed it in
+ * (claimed[d], bit r: round r).  Within a port, its request i (PE order) is opened in the
+ * first round in which its destination is free and no earlier request of the port opened:
+ * in a round in which an earlier pending request is free, the oldest such one goes instead,
+ * and in every other round in which request i is free and pending it is the oldest free one.
+ * So with U the rounds the port's earlier requests took, request i takes the lowest round
+ * not in claimed[d_i] | U.  The port is live in rounds 0 .. its last; in each such round its
+ * oldest pending request either goes through (it is the first to take a round later than all
+ * earlier ones) or is blocked: a conflict. */
+static int arbitrate_ports(mp2_net *n, const uint32_t *key, uint32_t W, uint64_t *rounds,
+                           uint64_t *conflicts)
+{
+    const mp2_machine *m = n->m;
+    const uint32_t csize = m->cluster_x * m->cluster_y, nports = m->pes / csize;
+    const uint32_t gx = m->nxproc, cx = m->cluster_x, cy = m->cluster_y, pxr = gx / cx;
+    const uint32_t NONE = UINT32_MAX;
+    uint64_t *claimed = n->arb->claimed, conf = 0;
+    uint32_t last = 0;
+    MP2_ASSERT(W >= 1 && W <= RTR_WORDS);
+    memset(claimed, 0, (size_t)nports * W * sizeof *claimed);
+    for (uint32_t q = 0; q < nports; q++) {
+        const uint32_t *kq = key + (q / pxr) * cy * gx + (q % pxr) * cx;
+        uint64_t used[RTR_WORDS] = {0};
+        uint32_t live = 0, heads = 0; /* rounds 0 .. live - 1; heads that went through */
+        for (uint32_t dy = 0; dy < cy; dy++, kq += gx)
+            for (uint32_t dx = 0; dx < cx; dx++) {
+                const uint32_t d = kq[dx];
+                if (d == NONE)
+                    continue;
+                uint64_t *cd = claimed + (size_t)d * W, free_rounds = ~(cd[0] | used[0]);
+                uint32_t w = 0;
+                while (!free_rounds && ++w < W)
+                    free_rounds = ~(cd[w] | used[w]);
+                if (!free_rounds)
+                    return -1;
+                const uint32_t b = (uint32_t)__builtin_ctzll(free_rounds), r = w * 64 + b;
+                used[w] |= 1ull << b;
+                cd[w] |= 1ull << b;
+                heads += r >= live;
+                live = r >= live ? r + 1 : live;
+            }
+        conf += live - heads;
+        last = live > last ? live : last;
+    }
+    *rounds = last;
+    *conflicts = conf;
+    return 0;
+}
+
 /* The memo of the last routing: mkey holds its pattern, the destination port of every active
  * PE (NONE for an inactive one).  An operation writes its own pattern over mkey as it checks
  * its requests (route_keys), noting whether any PE's key changed; route_memo then arbitrates
@@ -543,9 +606,19 @@ static void memo_arbitrate(mp2_net *n)
             return;
         }
     }
-    mp2_netstats loc = {0};
-    a->mrounds = arbitrate(n, a->mkey, &loc);
-    a->mconflicts = loc.router_conflicts;
+    /* port by port, in as many words of rounds as the last pattern needed (more if need be),
+     * unless that took more than RTR_WORDS: then round by round */
+    int done = 0;
+    for (uint32_t W = a->words; W <= RTR_WORDS && !done; W *= 2)
+        done = arbitrate_ports(n, a->mkey, W, &a->mrounds, &a->mconflicts) == 0;
+    if (!done) {
+        mp2_netstats loc = {0};
+        a->mrounds = arbitrate(n, a->mkey, &loc);
+        a->mconflicts = loc.router_conflicts;
+    }
+    a->words = 1;
+    while (a->words <= RTR_WORDS && a->mrounds > 64ull * a->words)
+        a->words *= 2;
     struct rtr_pattern *e = &a->pat[a->pnext];
     a->pnext = (a->pnext + 1) % RTR_PATTERNS;
     if (!e->key)

@@ -362,6 +362,36 @@ static void test_arbitration_matches_reference(void **state)
     }
 }
 
+/* One scratch, a run of patterns whose rounds go up and down across 64, 128 and 256 (the
+ * arbitration by ports tries as many words of rounds as the last pattern needed, then more,
+ * then arbitrates round by round): every one gives the reference's rounds and conflicts. */
+static void test_arbitration_rounds_words(void **state)
+{
+    (void)state;
+    rig r;
+    rig_init(&r, 32, 32);
+    /* 0: any destination; h: the PEs' requests spread over h hot destination ports */
+    static const uint32_t hot[] = {0, 10, 5, 3, 0, 8, 2, 10, 0, 1, 5, 0};
+    uint32_t x = 99, seen = 0;
+    for (size_t k = 0; k < sizeof hot / sizeof hot[0]; k++) {
+        for (uint32_t p = 0; p < r.m.pes; p++) {
+            const uint32_t v = test_rand(&x);
+            r.dest[p] = hot[k] ? ((v >> 4) % hot[k]) * 5 * 16 % r.m.pes + v % 16 : v % r.m.pes;
+            r.act[p] = (uint8_t)(k % 3 == 2 ? v % 3 != 0 : 1);
+        }
+        uint64_t want_rounds, want_conf, cyc;
+        uint32_t bad;
+        reference_rounds(&r.m, r.dest, r.act, &want_rounds, &want_conf);
+        mp2_netstats st = {0};
+        assert_int_equal(rtr_send(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
+        assert_int_equal(st.router_rounds, want_rounds);
+        assert_int_equal(st.router_conflicts, want_conf);
+        seen |= 1u << (want_rounds <= 64 ? 0 : want_rounds <= 128 ? 1 : want_rounds <= 256 ? 2 : 3);
+    }
+    assert_int_equal(seen, 15); /* patterns of each size were arbitrated */
+    rig_free(&r);
+}
+
 /* One scratch, a run of operations whose patterns repeat or change by one PE (its target moved
  * to another port, moved within its port, the PE made inactive, then the first pattern again):
  * every operation gives the reference's rounds and conflicts, so a remembered result is used
@@ -1029,6 +1059,7 @@ int main(void)
         cmocka_unit_test(test_collision_winner),
         cmocka_unit_test(test_fetch_and_faults),
         cmocka_unit_test(test_arbitration_matches_reference),
+        cmocka_unit_test(test_arbitration_rounds_words),
         cmocka_unit_test(test_repeated_patterns),
         cmocka_unit_test(test_pattern_cache),
         cmocka_unit_test(test_all_to_one_1m),
