@@ -649,8 +649,8 @@ static uint64_t route_memo(mp2_net *n, uint32_t changed, mp2_netstats *st)
  * An rldx/rstx operation first checks its requests on the calling thread, one pass that
  * writes every PE's key of the pattern (a store's also materialises units, chains the
  * senders of each target and settles the collisions).  Then its work is split into items
- * the threads claim one at a time: the arbitration, when the pattern is new, as item 0, and
- * the data movement of R ranges: a load's of the requesting PEs (each item writes only its
+ * the threads claim one at a time (job_task): the arbitration, when the pattern is new, as
+ * item 0, and the data movement of R ranges: a load's of the requesting PEs (each item writes only its
  * own PEs' destination register), a store's of the destination PEs (each writes only its own
  * PEs' memory and high-water marks).  No item reads what another writes, so every byte and
  * count is the serial one for any number of threads.  The arbitration is serial by nature
@@ -659,9 +659,13 @@ static uint64_t route_memo(mp2_net *n, uint32_t changed, mp2_netstats *st)
 typedef struct rtr_job {
     mp2_net *n;
     void (*item)(struct rtr_job *j, uint32_t i);
-    uint32_t nitems;
-    atomic_uint next;          /* the next item to claim */
     uint32_t R, shift;         /* ranges, of 2^shift PEs each (job_shift) */
+    /* Ranges in blocks, block b (ranges bend[b] .. bend[b + 1] - 1) first thread b's: the
+     * PEs the thread runs in the engine's passes, whose registers and memory its cache
+     * holds; a thread done with its block takes the others' ranges. */
+    uint32_t nb, bend[RTR_RANGES_MAX + 1];
+    atomic_uint cur[RTR_RANGES_MAX]; /* per block: the next range to claim */
+    atomic_int arb_taken;
     int arb;                   /* item 0 arbitrates; range r is item arb + r */
     const mp2_pe *pe;
     unsigned width;
@@ -693,27 +697,39 @@ static uint32_t range_lo(const rtr_job *j, uint32_t r)
     return (uint32_t)(lo < pes ? lo : pes);
 }
 
+/* Thread t's part: the arbitration if no thread has taken it, its block's ranges, then any
+ * range left in the other blocks. */
 static void job_task(void *arg, unsigned t, unsigned nt)
 {
     rtr_job *j = arg;
-    (void)t;
     (void)nt;
-    for (;;) {
-        const uint32_t i = atomic_fetch_add_explicit(&j->next, 1, memory_order_relaxed);
-        if (i >= j->nitems)
-            return;
-        j->item(j, i);
+    if (j->arb && !atomic_exchange_explicit(&j->arb_taken, 1, memory_order_relaxed))
+        j->item(j, 0);
+    for (uint32_t k = 0; k < j->nb; k++) {
+        const uint32_t b = (uint32_t)((t + k) % j->nb);
+        for (;;) {
+            const uint32_t r = atomic_fetch_add_explicit(&j->cur[b], 1, memory_order_relaxed);
+            if (r >= j->bend[b + 1])
+                break;
+            j->item(j, (uint32_t)j->arb + r);
+        }
     }
 }
 
-/* Items 0 .. nitems - 1 of j, on the threads when there are several. */
-static void job_run(rtr_job *j, void (*item)(rtr_job *, uint32_t), uint32_t nitems)
+/* The arbitration (if j->arb) and the R ranges of j, on the threads when there are
+ * several. */
+static void job_run(rtr_job *j, void (*item)(rtr_job *, uint32_t))
 {
     mp2_net *n = j->n;
+    const int threaded = n->run && (uint32_t)j->arb + j->R > 1;
     j->item = item;
-    j->nitems = nitems;
-    atomic_init(&j->next, 0);
-    if (n->run && nitems > 1)
+    j->nb = threaded && n->threads < j->R ? n->threads : threaded ? j->R : 1;
+    for (uint32_t b = 0; b <= j->nb; b++)
+        j->bend[b] = (uint32_t)((uint64_t)j->R * b / j->nb);
+    for (uint32_t b = 0; b < j->nb; b++)
+        atomic_init(&j->cur[b], j->bend[b]);
+    atomic_init(&j->arb_taken, 0);
+    if (threaded)
         n->run(n->run_ctx, job_task, j);
     else
         job_task(j, 0, 1);
@@ -1109,7 +1125,7 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     if (st)
         st->router_collisions += coll;
     j.arb = memo_stale(n, diff);
-    job_run(&j, store_item, (uint32_t)j.arb + R);
+    job_run(&j, store_item);
     uint64_t rounds = memo_rounds(n, st);
     *cycles = charge_bits(n, CLASS_RSEND, rounds, words, rtr_store_bits(pmem_bytes), st);
     return 0;
@@ -1192,7 +1208,7 @@ int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
     rtr_job j = {.n = n, .R = R, .shift = shift, .pe = pe, .width = width, .dst = dst, .tgt = src,
                  .addr = addr, .active = active, .imm = imm};
     j.arb = memo_stale(n, diff);
-    job_run(&j, load_item, (uint32_t)j.arb + R);
+    job_run(&j, load_item);
     uint64_t rounds = memo_rounds(n, st);
     /* the request carries the address out, the data comes back on the same circuit: the
      * loaded bytes only (8 bits for rldx8), the links being bit-serial at the port rate */
