@@ -55,6 +55,7 @@ struct mp2_engine {
     uint32_t nchunks;
     chunk *ch;
     unsigned run_threads; /* threads taking part in the current pass */
+    atomic_uint *next;    /* per thread's block of ranges: the next to take in this pass */
     mp2_task_fn *job;     /* what they run: job(job_arg, t, run_threads) on thread t */
     void *job_arg;
     int counts_valid;     /* ch[].lx.nact are the ranges' active counts now */
@@ -67,9 +68,9 @@ struct mp2_engine {
     pthread_cond_t done;  /* the last worker of a job wakes a caller asleep in run_job */
     atomic_uint gen, pending;
     atomic_int waiting;   /* the caller sleeps on done */
-    /* The current job's door: its generation (high 32 bits), DOOR_STATIC when every worker
-     * takes part (its share is fixed), else the workers that came in (DOOR_COUNT), and
-     * DOOR_CLOSED once the caller has finished it (a worker that comes later does nothing) */
+    /* The current job's door: its generation (high 32 bits), the workers that came in
+     * (DOOR_COUNT), and DOOR_CLOSED once the caller has finished it (a worker that comes
+     * later does nothing) */
     atomic_ullong door;
     unsigned sleepers;
     int quit;
@@ -91,7 +92,6 @@ struct mp2_engine {
 
 enum { U_NONE, U_VALID, U_LAZY };
 
-#define DOOR_STATIC (1ull << 31)
 #define DOOR_CLOSED (1ull << 30)
 #define DOOR_COUNT (DOOR_CLOSED - 1)
 
@@ -145,16 +145,30 @@ static void run_chunk(struct mp2_engine *e, uint32_t c, uint32_t *act)
     run_range(e, &e->ch[c], p0, p0 + e->block < P ? p0 + e->block : P, act);
 }
 
-/* Thread t's share of the ranges. */
+/* The first range of thread t's block of a pass (t = run_threads: the number of ranges). */
+static uint32_t block_lo(const struct mp2_engine *e, unsigned t)
+{
+    return (uint32_t)((uint64_t)e->nchunks * t / e->run_threads);
+}
+
+/* Thread t's part of a pass: the ranges of its block (the same PEs every pass, so their
+ * registers stay in its cache), then any range of the other blocks not taken yet (a thread
+ * that comes late, or a block whose PEs have more to do). */
 static void run_share(struct mp2_engine *e, unsigned t)
 {
     const unsigned T = e->run_threads;
-    const uint32_t c0 = (uint32_t)((uint64_t)e->nchunks * t / T);
-    const uint32_t c1 = (uint32_t)((uint64_t)e->nchunks * (t + 1) / T);
     uint32_t *act = e->act + (size_t)t * e->cap;
-    for (uint32_t c = c0; c < c1; c++)
-        if (e->ch[c].state == CH_RUN)
-            run_chunk(e, c, act);
+    for (unsigned k = 0; k < T; k++) {
+        const unsigned b = (t + k) % T;
+        const uint32_t end = block_lo(e, b + 1);
+        for (;;) {
+            const uint32_t c = atomic_fetch_add_explicit(&e->next[b], 1, memory_order_relaxed);
+            if (c >= end)
+                break;
+            if (e->ch[c].state == CH_RUN)
+                run_chunk(e, c, act);
+        }
+    }
 }
 
 static void *worker(void *arg)
@@ -184,14 +198,12 @@ static void *worker(void *arg)
             return NULL;
         unsigned long long d = atomic_load(&e->door);
         if ((uint32_t)(d >> 32) != g)
-            continue; /* a later job is posted (g was optional and is over): take that one */
-        if (!(d & DOOR_STATIC)) {
-            int in = 0; /* come in unless the caller has finished the job, or a later one */
-            while ((uint32_t)(d >> 32) == g && !(d & DOOR_CLOSED) && !in)
-                in = atomic_compare_exchange_weak(&e->door, &d, d + 1);
-            if (!in)
-                continue;
-        }
+            continue; /* a later job is posted (g is over): take that one */
+        int in = 0; /* come in unless the caller has finished the job, or a later one */
+        while ((uint32_t)(d >> 32) == g && !(d & DOOR_CLOSED) && !in)
+            in = atomic_compare_exchange_weak(&e->door, &d, d + 1);
+        if (!in)
+            continue;
         if (t < e->run_threads)
             e->job(e->job_arg, t, e->run_threads);
         atomic_fetch_sub(&e->pending, 1);
@@ -242,12 +254,12 @@ static void stop_pool(struct mp2_engine *e)
     pthread_mutex_destroy(&e->mu);
 }
 
-/* fn(arg, t, run_threads) on threads t = 0 .. run_threads - 1 (the calling thread is 0);
- * returns when every one has finished.  An optional job (one whose fn shares its work out
- * as it goes, so that any thread may do all of it) does not wait for workers that have not
- * come in by the time the calling thread is done: on a host whose other cores are busy
- * with other processes a worker may wait long for a core. */
-static void run_job(struct mp2_engine *e, mp2_task_fn *fn, void *arg, int optional)
+/* fn(arg, t, run_threads) on threads t = 0 .. run_threads - 1 (the calling thread is 0), fn
+ * sharing its work out as it goes, so that any thread may do all of it; returns when every
+ * thread that came in has finished.  It does not wait for workers that have not come in by
+ * the time the calling thread is done: on a host whose other cores are busy with other
+ * processes a worker may wait long for a core. */
+static void run_job(struct mp2_engine *e, mp2_task_fn *fn, void *arg)
 {
     if (e->run_threads <= 1 || e->nworkers == 0) {
         e->run_threads = 1;
@@ -257,19 +269,17 @@ static void run_job(struct mp2_engine *e, mp2_task_fn *fn, void *arg, int option
     e->job = fn;
     e->job_arg = arg;
     const unsigned g = atomic_load(&e->gen) + 1; /* only this thread writes gen */
-    atomic_store(&e->door, (unsigned long long)g << 32 | (optional ? 0 : DOOR_STATIC));
-    atomic_store(&e->pending, optional ? 0 : e->nworkers);
+    atomic_store(&e->door, (unsigned long long)g << 32);
+    atomic_store(&e->pending, 0);
     pthread_mutex_lock(&e->mu);
     atomic_store(&e->gen, g);
     if (e->sleepers)
         pthread_cond_broadcast(&e->go);
     pthread_mutex_unlock(&e->mu);
     fn(arg, 0, e->run_threads);
-    /* the workers to wait for count pending down to 0 (static), or to minus those that came
-     * in before the door closed */
-    unsigned target = 0;
-    if (optional)
-        target = 0u - (unsigned)(atomic_fetch_or(&e->door, DOOR_CLOSED) & DOOR_COUNT);
+    /* the workers to wait for count pending down to minus those that came in before the
+     * door closed */
+    const unsigned target = 0u - (unsigned)(atomic_fetch_or(&e->door, DOOR_CLOSED) & DOOR_COUNT);
     /* Wait for the workers: spin a little, then sleep.  Sleeping rather than yielding lets
      * the host move a worker that waits for a busy core (another process) onto this one.
      * The flag and the count are sequentially consistent, so either the last worker sees
@@ -293,10 +303,12 @@ static void share_job(void *arg, unsigned t, unsigned nt)
     run_share(arg, t);
 }
 
-/* One pass over every range still running, on all threads. */
+/* One pass over every range still running, on the threads that come. */
 static void pass(struct mp2_engine *e)
 {
-    run_job(e, share_job, e, 0);
+    for (unsigned b = 0; b < e->run_threads; b++)
+        atomic_init(&e->next[b], block_lo(e, b));
+    run_job(e, share_job, e);
 }
 
 /* The pool as the networks use it (net_set_workers): every thread of the pool. */
@@ -304,7 +316,7 @@ static void net_job(void *ctx, mp2_task_fn *fn, void *arg)
 {
     struct mp2_engine *e = ctx;
     e->run_threads = e->threads;
-    run_job(e, fn, arg, 1);
+    run_job(e, fn, arg);
 }
 
 /* PEs per range without --block: DEFAULT_BLOCK, or fewer so that each thread has at least two
@@ -328,6 +340,8 @@ static void layout(struct mp2_engine *e)
     e->counts_valid = 0;
     free(e->act);
     e->act = mp2_calloc((size_t)e->threads * e->cap, sizeof *e->act);
+    free(e->next);
+    e->next = mp2_calloc(e->threads, sizeof *e->next);
 }
 
 struct mp2_engine *eng_new(mp2_sim *s)
@@ -354,6 +368,7 @@ void eng_free(struct mp2_engine *e)
     free(e->b);
     free(e->cyc);
     free(e->act);
+    free(e->next);
     free(e->ch);
     free(e->umark);
     free(e);

@@ -71,7 +71,8 @@ struct rtr_arb {
     uint8_t *pact;              /* and the E-bits */
     int pvalid;
     unsigned pwidth;
-    uint32_t pimm, pR, pshift, pns, pamin, pamax; /* offset, ranges, senders, lowest/highest address */
+    uint32_t pimm, pR, pshift, pns; /* its offset, ranges (of 2^pshift PEs), senders */
+    uint32_t pamin, pamax;      /* its lowest and highest address */
     uint64_t pcoll;             /* its collisions */
     uint32_t pseg[RTR_RANGES_MAX + 1];
     struct rtr_live *lv;        /* first part: the source ports with pending requests */
@@ -647,15 +648,16 @@ static uint64_t route_memo(mp2_net *n, uint32_t changed, mp2_netstats *st)
 
 /* ---- PE-memory operations on the host threads (net_set_workers) ----
  * An rldx/rstx operation first checks its requests on the calling thread, one pass that
- * writes every PE's key of the pattern (a store's also materialises units, chains the
- * senders of each target and settles the collisions).  Then its work is split into items
- * the threads claim one at a time (job_task): the arbitration, when the pattern is new, as
- * item 0, and the data movement of R ranges: a load's of the requesting PEs (each item writes only its
- * own PEs' destination register), a store's of the destination PEs (each writes only its own
- * PEs' memory and high-water marks).  No item reads what another writes, so every byte and
- * count is the serial one for any number of threads.  The arbitration is serial by nature
- * (the rounds of the whole pattern); as one item it overlaps the data movement instead of
- * adding to it. */
+ * writes every PE's key of the pattern (a store then makes its plan, unless the last store's
+ * holds: the senders of each target chained, the collisions settled, the senders sorted by
+ * destination range and unit, the units written into materialised).  Then its work is split
+ * into items the threads claim one at a time (job_task): the arbitration, when the pattern
+ * is new, as item 0, and the data movement of R ranges: a load's of the requesting PEs (each
+ * item writes only its own PEs' destination register), a store's of the destination PEs
+ * (each writes only its own PEs' memory and high-water marks).  No item reads what another
+ * writes, so every byte and count is the serial one for any number of threads.  The
+ * arbitration is serial by nature (the rounds of the whole pattern); as one item it overlaps
+ * the data movement instead of adding to it. */
 typedef struct rtr_job {
     mp2_net *n;
     void (*item)(struct rtr_job *j, uint32_t i);
