@@ -312,22 +312,26 @@ static void reference_rounds(const mp2_machine *m, const uint32_t *dest, const u
     free(busy);
 }
 
-/* Random patterns of every kind (uniform, hot spots, a few destination ports, sparse active
- * sets, all-to-one) on 1K and 4K PEs: the same rounds and conflicts as the reference. */
-/* A fetch along r->dest under r->act: its rounds and conflicts must be the reference
- * arbitration's.  Returns the conflicts. */
-static uint64_t fetch_as_reference(rig *r)
+/* A send (fetch: a fetch) along r->dest under r->act: its rounds and conflicts must be the
+ * reference arbitration's.  Returns the rounds, the conflicts in *conflicts (may be NULL). */
+static uint64_t route_as_reference(rig *r, int fetch, uint64_t *conflicts)
 {
     uint64_t want_rounds, want_conf, cyc;
     uint32_t bad;
     reference_rounds(&r->m, r->dest, r->act, &want_rounds, &want_conf);
     mp2_netstats st = {0};
-    assert_int_equal(rtr_fetch(r->n, r->out, r->dest, r->val, r->act, &cyc, &bad, &st), 0);
+    assert_int_equal(fetch ? rtr_fetch(r->n, r->out, r->dest, r->val, r->act, &cyc, &bad, &st)
+                           : rtr_send(r->n, r->out, r->dest, r->val, r->act, &cyc, &bad, &st),
+                     0);
     assert_int_equal(st.router_rounds, want_rounds);
     assert_int_equal(st.router_conflicts, want_conf);
-    return st.router_conflicts;
+    if (conflicts)
+        *conflicts = st.router_conflicts;
+    return st.router_rounds;
 }
 
+/* Random patterns of every kind (uniform, hot spots, a few destination ports, sparse active
+ * sets, all-to-one) on 1K and 4K PEs: the same rounds and conflicts as the reference. */
 static void test_arbitration_matches_reference(void **state)
 {
     (void)state;
@@ -350,14 +354,8 @@ static void test_arbitration_matches_reference(void **state)
             r.dest[p] %= r.m.pes;
             r.act[p] = (uint8_t)(trial % 4 == 1 ? v % 5 == 0 : trial % 4 == 2 ? v % 2 : 1);
         }
-        uint64_t want_rounds, want_conf, cyc;
-        uint32_t bad;
-        reference_rounds(&r.m, r.dest, r.act, &want_rounds, &want_conf);
-        mp2_netstats st = {0};
-        assert_int_equal(rtr_send(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
-        assert_int_equal(st.router_rounds, want_rounds);
-        assert_int_equal(st.router_conflicts, want_conf);
-        fetch_as_reference(&r); /* the scratch is reused across operations */
+        route_as_reference(&r, 0, NULL);
+        route_as_reference(&r, 1, NULL); /* the scratch is reused across operations */
         rig_free(&r);
     }
 }
@@ -379,14 +377,8 @@ static void test_arbitration_rounds_words(void **state)
             r.dest[p] = hot[k] ? ((v >> 4) % hot[k]) * 5 * 16 % r.m.pes + v % 16 : v % r.m.pes;
             r.act[p] = (uint8_t)(k % 3 == 2 ? v % 3 != 0 : 1);
         }
-        uint64_t want_rounds, want_conf, cyc;
-        uint32_t bad;
-        reference_rounds(&r.m, r.dest, r.act, &want_rounds, &want_conf);
-        mp2_netstats st = {0};
-        assert_int_equal(rtr_send(r.n, r.out, r.dest, r.val, r.act, &cyc, &bad, &st), 0);
-        assert_int_equal(st.router_rounds, want_rounds);
-        assert_int_equal(st.router_conflicts, want_conf);
-        seen |= 1u << (want_rounds <= 64 ? 0 : want_rounds <= 128 ? 1 : want_rounds <= 256 ? 2 : 3);
+        const uint64_t rounds = route_as_reference(&r, 0, NULL);
+        seen |= 1u << (rounds <= 64 ? 0 : rounds <= 128 ? 1 : rounds <= 256 ? 2 : 3);
     }
     assert_int_equal(seen, 15); /* patterns of each size were arbitrated */
     rig_free(&r);
@@ -459,7 +451,8 @@ static void test_pattern_cache(void **state)
         memcpy(r.dest, pat + (size_t)k * P, (size_t)P * 4);
         for (uint32_t p = 0; p < P; p++)
             r.act[p] = k < 10 || p == 0 || p == 1 || p == 4;
-        const uint64_t conf = fetch_as_reference(&r);
+        uint64_t conf;
+        route_as_reference(&r, 1, &conf);
         if (k >= 10)
             conf_pair[k - 10] = conf;
     }
