@@ -80,7 +80,8 @@ struct rtr_arb {
     uint8_t *taken;             /* first part: per destination port, claimed this round */
     uint64_t *claimed;          /* by ports: per destination port, the rounds it is claimed in
                                    (W words of 64 rounds) */
-    uint32_t words;             /* by ports: the words of rounds to try first */
+    uint32_t words;             /* by ports: the words of rounds to try first (1, 2 or 4;
+                                   more: the last pattern went round by round) */
     /* The last routing's pattern and result: the rounds depend only on which source PE
      * sends to which destination port, so a repeated pattern (two values sent along the same
      * targets under the same E-bits) is not arbitrated again. */
