@@ -726,7 +726,7 @@ static void job_run(rtr_job *j, void (*item)(rtr_job *, uint32_t))
     mp2_net *n = j->n;
     const int threaded = n->run && (uint32_t)j->arb + j->R > 1;
     j->item = item;
-    j->nb = threaded && n->threads < j->R ? n->threads : threaded ? j->R : 1;
+    j->nb = !threaded ? 1 : n->threads < j->R ? n->threads : j->R; /* a block per thread */
     for (uint32_t b = 0; b <= j->nb; b++)
         j->bend[b] = (uint32_t)((uint64_t)j->R * b / j->nb);
     for (uint32_t b = 0; b < j->nb; b++)
@@ -950,14 +950,14 @@ static void store_materialise(mp2_pe *pe, const uint32_t *slist, uint32_t ns,
         pe_materialise_access(pe, addr[slist[i]] + imm, width);
 }
 
-/* A store's plan (rtr_store), made afresh: the senders in *ns (slist, ascending), sorted by
- * destination range, then unit (order, j->seg), the bytes each wins (won), the collisions
- * (returned), the lowest and highest address written to in *amin, *amax. */
-static uint64_t store_plan(mp2_net *n, const mp2_pe *pe, unsigned width, const uint32_t *dest,
-                           const uint32_t *addr, uint32_t imm, const uint8_t *active,
-                           rtr_job *j, uint32_t *ns_out, uint32_t *amin_out, uint32_t *amax_out)
+/* A store's plan made afresh and kept (rtr_store): the senders (slist, ascending; arb->pns),
+ * sorted by destination range, then unit (order, arb->pseg), the bytes each wins (won), the
+ * collisions, the lowest and highest address written to; with the columns it was made for. */
+static void store_plan(mp2_net *n, const mp2_pe *pe, unsigned width, uint32_t R, uint32_t shift,
+                       const uint32_t *dest, const uint32_t *addr, uint32_t imm,
+                       const uint8_t *active)
 {
-    const uint32_t pes = n->m->pes, R = j->R, shift = j->shift;
+    const uint32_t pes = n->m->pes;
     struct rtr_arb *arb = n->arb;
     /* ucnt: per unit u and destination range r, at u * R + r */
     if (arb->ucap < (uint64_t)pe->units * R) {
@@ -1052,16 +1052,16 @@ static uint64_t store_plan(mp2_net *n, const mp2_pe *pe, unsigned width, const u
     }
     /* The senders by destination range, then unit (PE order within one): a counting sort. */
     const uint32_t umin = amin >> MP2_UNIT_SHIFT, umax = amax >> MP2_UNIT_SHIFT;
-    uint32_t pos = 0;
+    uint32_t pos = 0, *seg = arb->pseg;
     for (uint32_t r = 0; r < R; r++) {
-        j->seg[r] = pos;
+        seg[r] = pos;
         for (uint32_t u = umin; ns && u <= umax; u++) {
             const uint32_t c = ucnt[(size_t)u * R + r];
             ucnt[(size_t)u * R + r] = pos;
             pos += c;
         }
     }
-    j->seg[R] = pos;
+    seg[R] = pos;
     for (uint32_t i = 0; i < ns; i++) {
         const uint32_t p = slist[i], u = (addr[p] + imm) >> MP2_UNIT_SHIFT;
         order[ucnt[(size_t)u * R + (dest[p] >> shift)]++] = p;
@@ -1072,7 +1072,6 @@ static uint64_t store_plan(mp2_net *n, const mp2_pe *pe, unsigned width, const u
     memcpy(arb->pact, active, pes);
     memcpy(arb->pdest, dest, (size_t)pes * sizeof *dest);
     memcpy(arb->paddr, addr, (size_t)pes * sizeof *addr);
-    memcpy(arb->pseg, j->seg, (size_t)(R + 1) * sizeof *j->seg);
     arb->pvalid = 1;
     arb->pwidth = width;
     arb->pR = R;
@@ -1082,10 +1081,6 @@ static uint64_t store_plan(mp2_net *n, const mp2_pe *pe, unsigned width, const u
     arb->pamin = amin;
     arb->pamax = amax;
     arb->pcoll = coll;
-    *ns_out = ns;
-    *amin_out = amin;
-    *amax_out = amax;
-    return coll;
 }
 
 int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
@@ -1109,24 +1104,18 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     rtr_job j = {.n = n, .R = R, .shift = shift, .pe = pe, .width = width, .tgt = dest,
                  .addr = addr, .val = val, .order = arb->order, .active = active,
                  .won = arb->won, .imm = imm};
-    uint32_t ns, amin, amax;
-    uint64_t coll;
-    if (plan_holds(arb, width, R, shift, dest, addr, active, pes)) {
-        /* every address moved by the same distance (both in PE memory, which is under 2^31
-         * bytes: imm - pimm as a signed number), the order of the senders stays good */
-        const uint32_t delta = imm - arb->pimm;
-        ns = arb->pns;
-        amin = arb->pamin + delta;
-        amax = arb->pamax + delta;
-        coll = arb->pcoll;
-        memcpy(j.seg, arb->pseg, (size_t)(R + 1) * sizeof *j.seg);
-    } else {
-        coll = store_plan(n, pe, width, dest, addr, imm, active, &j, &ns, &amin, &amax);
-    }
-    /* the units written into, materialised (the plan does not depend on them) */
-    store_materialise(pe, arb->slist, ns, addr, imm, width, amin, amax);
+    if (!plan_holds(arb, width, R, shift, dest, addr, active, pes))
+        store_plan(n, pe, width, R, shift, dest, addr, imm, active);
+    /* The kept plan: its addresses moved by the same distance (both in PE memory, which is
+     * under 2^31 bytes: imm - pimm as a signed number; 0 for a plan just made), the order of
+     * the senders stays good.  The units written into, materialised (the plan does not depend
+     * on them). */
+    const uint32_t delta = imm - arb->pimm;
+    memcpy(j.seg, arb->pseg, (size_t)(R + 1) * sizeof *j.seg);
+    store_materialise(pe, arb->slist, arb->pns, addr, imm, width, arb->pamin + delta,
+                      arb->pamax + delta);
     if (st)
-        st->router_collisions += coll;
+        st->router_collisions += arb->pcoll;
     j.arb = memo_stale(n, diff);
     job_run(&j, store_item);
     uint64_t rounds = memo_rounds(n, st);
