@@ -48,7 +48,7 @@ MPI_SRC  := sim/mpi_main.c sim/mpi_net.c
 MPI_OBJ  := $(MPI_SRC:%.c=$(BUILD)/mpi/%.o)
 
 .PHONY: all test asan clean run traces bench whatif paper data fuzz fuzz-build isadoc mpi explain
-all: $(PROGS) $(MPI_PROG)
+all: $(PROGS) $(MPI_PROG) $(BIN)/xcore-bench
 mpi: $(BIN)/mp2sim-mpi
 
 $(BUILD)/mpi/%.o: %.c
@@ -85,7 +85,7 @@ $(BIN)/pwarp: $(BUILD)/render/main.o $(LIB)
 	@mkdir -p $(BIN)
 	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS)
 
-TOOL_OBJ := $(patsubst %.c,$(BUILD)/%.o,$(wildcard tools/*.c))
+TOOL_OBJ := $(patsubst %.c,$(BUILD)/%.o,$(filter-out tools/xcore.c,$(wildcard tools/*.c)))
 $(BIN)/tinspect: $(TOOL_OBJ) $(FMT_LIB)
 	@mkdir -p $(BIN)
 	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS)
@@ -129,9 +129,14 @@ traces: all
 	BIN=$(BIN) bash tools/gen-frames.sh
 	bash tools/gen-bench-traces.sh
 
-# Simulator speed on the committed benchmark traces (public tools only: bash, date).
+# Simulator speed on the committed benchmark traces (public tools only: bash, date), and
+# what sharing data between two host threads costs on this host (tools/xcore.c).
 bench: all
 	@BIN=$(BIN) bash tools/bench.sh
+
+$(BIN)/xcore-bench: tools/xcore.c
+	@mkdir -p $(BIN)
+	$(CC) -std=c11 $(OPT) $(SAN) $(WARN) -D_POSIX_C_SOURCE=200809L -o $@ $< -pthread
 
 # The README's what-if table: frames/s of the MR brain at 256³ and 512³ on the MP-2, 64K and
 # 1M PEs at its speeds, and a current-technology machine (needs `make data`; long, and large

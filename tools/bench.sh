@@ -112,6 +112,10 @@ for tr in "${traces[@]}"; do
         }'
     done
 done
+if [ -x "$BIN/xcore-bench" ]; then
+    echo
+    "$BIN/xcore-bench" || status=1
+fi
 for extra in tools/bench-*.sh; do
     echo
     BIN="$BIN" bash "$extra" || status=1
