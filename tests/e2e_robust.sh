@@ -177,4 +177,12 @@ else
     echo "e2e_robust: host has 64 GiB or more: the host-memory check is skipped"
 fi
 
+# bin/xcore-bench (make bench): a bad size is one usage line and exit 2; a run prints its line
+for arg in abc 5x 0 010 +5 " 5" "" 2000000 99999999999999999999; do
+    status 2 "xcore-bench $arg" "$BIN/xcore-bench" "$arg"
+    check "xcore-bench $arg: usage" grep -q '^usage: xcore-bench \[KB' "$tmp/err"
+done
+status 0 "xcore-bench 4" "$BIN/xcore-bench" 4
+check "xcore-bench 4: its line" grep -qE '^xcore: per 64-byte line of 4 KB, two threads: rewritten [0-9.]+ ns alone, [0-9.]+ ns after the other thread read it; read [0-9.]+ ns after the other wrote it$' "$tmp/out"
+
 finish e2e_robust

@@ -9,7 +9,7 @@
  *   alone        thread A rewrites the buffer; thread B only hands over
  *   after read   thread A rewrites the buffer after thread B has read it
  *   read remote  thread A reads the buffer after thread B has written it
- * and prints the time per 64-byte line of each (medians of 5 runs of ROUNDS rounds).
+ * and prints the time per 64-byte line of each (medians of 5 runs of up to 4000 rounds).
  * Usage: xcore-bench [KB] (default 96). */
 #include <pthread.h>
 #include <stdatomic.h>
@@ -19,13 +19,13 @@
 #include <string.h>
 #include <time.h>
 
-enum { ROUNDS = 4000, RUNS = 5, LINE = 64 };
+enum { MAX_ROUNDS = 4000, RUNS = 5, LINE = 64 };
 enum { ALONE, AFTER_READ, READ_REMOTE, MODES };
 
 static uint32_t *buf;
 static size_t words;
 static atomic_int turn; /* round r: 2r + 1 thread B's turn, 2r + 2 thread A's; -1 ends */
-static int mode;
+static int mode, rounds; /* rounds a run: about 384 MiB of the buffer, 4 .. MAX_ROUNDS */
 static atomic_uint sink;
 
 static double now(void)
@@ -81,7 +81,7 @@ static double run(void)
         exit(1);
     }
     double spent = 0;
-    for (int r = 0; r < ROUNDS; r++) {
+    for (int r = 0; r < rounds; r++) {
         const double t0 = now();
         if (mode == READ_REMOTE)
             atomic_fetch_add_explicit(&sink, read_all(), memory_order_relaxed);
@@ -93,7 +93,7 @@ static double run(void)
     }
     atomic_store(&turn, -1);
     pthread_join(b, NULL);
-    return spent / ROUNDS / (double)(words * sizeof *buf / LINE) * 1e9;
+    return spent / rounds / (double)(words * sizeof *buf / LINE) * 1e9;
 }
 
 static int cmp(const void *a, const void *b)
@@ -104,12 +104,16 @@ static int cmp(const void *a, const void *b)
 
 int main(int argc, char **argv)
 {
-    const long kb = argc > 1 ? strtol(argv[1], NULL, 10) : 96;
+    long kb = argc > 1 ? 0 : 96;
+    for (const char *c = argc > 1 ? argv[1] : ""; *c && kb <= 1 << 20; c++)
+        kb = *c >= '0' && *c <= '9' && (kb || *c != '0') ? kb * 10 + (*c - '0') : -1;
     if (argc > 2 || kb < 1 || kb > 1 << 20) {
-        fprintf(stderr, "usage: xcore-bench [KB, 1 .. 1048576]\n");
+        fprintf(stderr, "usage: xcore-bench [KB, a whole number 1 .. 1048576]\n");
         return 2;
     }
     words = (size_t)kb * 1024 / sizeof *buf;
+    rounds = (int)((384l << 10) / kb);
+    rounds = rounds < 4 ? 4 : rounds > MAX_ROUNDS ? MAX_ROUNDS : rounds;
     buf = calloc(words, sizeof *buf);
     if (!buf) {
         fprintf(stderr, "xcore-bench: out of memory\n");
