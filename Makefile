@@ -105,7 +105,7 @@ $(BUILD)/tests/pngstat: $(BUILD)/tests/pngstat.o
 # With clang installed, every fuzz target also runs for FUZZ_TEST_SECONDS on its corpus
 # (0 skips them; make asan does).
 FUZZ_TEST_SECONDS ?= 3
-test: $(PROGS) $(MPI_PROG) $(TESTS) $(BUILD)/tests/pngstat
+test: $(PROGS) $(MPI_PROG) $(BIN)/xcore-bench $(TESTS) $(BUILD)/tests/pngstat
 	@BIN=$(BIN) BUILD=$(BUILD) PNGSTAT=$(BUILD)/tests/pngstat tools/run-tests.sh $(TESTS)
 	@if [ "$(FUZZ_TEST_SECONDS)" = 0 ]; then :; \
 	elif command -v clang >/dev/null 2>&1; then \
