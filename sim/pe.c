@@ -29,14 +29,15 @@
 
 enum { CHUNK = 64 };
 
-/* The lane parts twice, where the compiler can: for hosts with AVX2 (eight 32-bit lanes a
- * vector, chosen at load time) and for the baseline x86-64 (four); the lanes are the same
- * integer and IEEE f32 operations either way (no FMA, no contraction in ISO C), so the
- * results are too.  Every element-wise kernel is inlined into pe_kernel so that both
- * copies hold it. */
+/* The lane parts three times, where the compiler can: for hosts with AVX-512 (x86-64-v4:
+ * sixteen 32-bit lanes a vector), with AVX2 (eight) and for the baseline x86-64 (four),
+ * chosen at load time; the lanes are the same integer and IEEE f32 operations every way
+ * (no FMA, no contraction in ISO C; conversions defined for every input), so the results
+ * are too.  Every element-wise kernel is inlined into pe_kernel so that every copy holds
+ * it. */
 #if defined(__x86_64__) && defined(__GNUC__) && defined(__has_attribute)
 #if __has_attribute(target_clones)
-#define LANE_CLONES __attribute__((target_clones("avx2", "default")))
+#define LANE_CLONES __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
 #endif
 #endif
 #ifndef LANE_CLONES

@@ -500,7 +500,7 @@ static int is_pow2(uint32_t x)
  * one); *words: the active requests, *diff: the key bits that changed. */
 #if defined(__x86_64__) && defined(__GNUC__) && defined(__has_attribute)
 #if __has_attribute(target_clones)
-__attribute__((target_clones("avx2", "default")))
+__attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
 #endif
 #endif
 static int route_keys(const mp2_net *n, const uint32_t *t, const uint32_t *addr, uint32_t imm,
