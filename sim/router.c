@@ -1134,7 +1134,7 @@ static void load_item(rtr_job *j, uint32_t i)
         memo_arbitrate(j->n);
         return;
     }
-    enum { AHEAD = 24 };
+    enum { AHEAD = 24, RING = 32 };
     const uint32_t r = i - (uint32_t)j->arb, imm = j->imm;
     const uint32_t p0 = range_lo(j, r), p1 = range_lo(j, r + 1);
     const mp2_pe *pe = j->pe;
@@ -1142,22 +1142,31 @@ static void load_item(rtr_job *j, uint32_t i)
     const uint32_t *src = j->tgt, *addr = j->addr;
     const uint8_t *active = j->active;
     uint32_t *dst = j->dst;
+    /* the byte PE p reads (NULL if p is inactive), worked out AHEAD PEs before it is read,
+     * when its line is prefetched, and kept until then */
+    const uint8_t *at[RING];
+#define LOAD_AT(q)                                                                            \
+    (active[q] ? U[(addr[q] + imm) >> MP2_UNIT_SHIFT].base +                                  \
+                     (size_t)src[q] * U[(addr[q] + imm) >> MP2_UNIT_SHIFT].stride +           \
+                     ((addr[q] + imm) & (MP2_UNIT - 1))                                       \
+               : NULL)
+    for (uint32_t p = p0; p < p1 && p < p0 + AHEAD; p++)
+        at[p % RING] = LOAD_AT(p);
 #define LOAD_LOOP(W)                                                                          \
     for (uint32_t p = p0; p < p1; p++) {                                                      \
-        if (p + AHEAD < p1 && active[p + AHEAD]) {                                            \
-            const uint32_t an = addr[p + AHEAD] + imm;                                        \
-            const mp2_memunit *un = &U[an >> MP2_UNIT_SHIFT];                                 \
-            __builtin_prefetch(un->base + (size_t)src[p + AHEAD] * un->stride +               \
-                               (an & (MP2_UNIT - 1)));                                        \
+        if (p + AHEAD < p1) {                                                                 \
+            const uint8_t *n = LOAD_AT(p + AHEAD);                                            \
+            at[(p + AHEAD) % RING] = n;                                                       \
+            if (n)                                                                            \
+                __builtin_prefetch(n);                                                        \
         }                                                                                     \
-        if (!active[p])                                                                       \
+        const uint8_t *q = at[p % RING];                                                      \
+        if (!q)                                                                               \
             continue;                                                                         \
-        const uint32_t t = src[p], a = addr[p] + imm;                                         \
-        if (W == 1 || !pe_straddles(a, W)) {                                                  \
-            const uint8_t *q = pe_byte(pe, t, a);                                             \
-            if (W == 1)                                                                       \
-                dst[p] = *q;                                                                  \
-            else if (W == 2) {                                                                \
+        if (W == 1)                                                                           \
+            dst[p] = *q;                                                                      \
+        else if (!pe_straddles(addr[p] + imm, W)) {                                           \
+            if (W == 2) {                                                                     \
                 uint16_t h;                                                                   \
                 memcpy(&h, q, 2);                                                             \
                 dst[p] = h;                                                                   \
@@ -1168,7 +1177,7 @@ static void load_item(rtr_job *j, uint32_t i)
             }                                                                                 \
         } else {                                                                              \
             uint32_t v = 0;                                                                   \
-            pe_read(pe, t, a, &v, W);                                                         \
+            pe_read(pe, src[p], addr[p] + imm, &v, W);                                        \
             dst[p] = v;                                                                       \
         }                                                                                     \
     }
@@ -1178,6 +1187,7 @@ static void load_item(rtr_job *j, uint32_t i)
     case 3: LOAD_LOOP(3) break;
     default: LOAD_LOOP(4) break;
     }
+#undef LOAD_AT
 #undef LOAD_LOOP
 }
 
