@@ -1138,18 +1138,13 @@ static void load_item(rtr_job *j, uint32_t i)
     const uint32_t r = i - (uint32_t)j->arb, imm = j->imm;
     const uint32_t p0 = range_lo(j, r), p1 = range_lo(j, r + 1);
     const mp2_pe *pe = j->pe;
-    const mp2_memunit *U = pe->unit;
     const uint32_t *src = j->tgt, *addr = j->addr;
     const uint8_t *active = j->active;
     uint32_t *dst = j->dst;
     /* the byte PE p reads (NULL if p is inactive), worked out AHEAD PEs before it is read,
      * when its line is prefetched, and kept until then */
     const uint8_t *at[RING];
-#define LOAD_AT(q)                                                                            \
-    (active[q] ? U[(addr[q] + imm) >> MP2_UNIT_SHIFT].base +                                  \
-                     (size_t)src[q] * U[(addr[q] + imm) >> MP2_UNIT_SHIFT].stride +           \
-                     ((addr[q] + imm) & (MP2_UNIT - 1))                                       \
-               : NULL)
+#define LOAD_AT(q) (active[q] ? (const uint8_t *)pe_byte(pe, src[q], addr[q] + imm) : NULL)
     for (uint32_t p = p0; p < p1 && p < p0 + AHEAD; p++)
         at[p % RING] = LOAD_AT(p);
 #define LOAD_LOOP(W)                                                                          \
