@@ -676,7 +676,8 @@ typedef struct rtr_job {
     const uint32_t *tgt, *addr, *val, *order; /* store: val; the senders by (range, unit) */
     const uint8_t *active, *won;
     uint32_t imm;
-    uint32_t seg[RTR_RANGES_MAX + 1]; /* store: range r's senders order[seg[r] .. seg[r + 1]) */
+    const uint32_t *seg;       /* store: range r's senders order[seg[r] .. seg[r + 1]) (the
+                                  plan's pseg) */
 } rtr_job;
 
 /* The ranges an operation is split into: PE t is in range t >> shift, 2^shift PEs each (the
@@ -1103,7 +1104,7 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
         return mem_fault(n, dest, addr, imm, width, pmem_bytes, active, bad_pe, bad_kind);
     rtr_job j = {.n = n, .R = R, .shift = shift, .pe = pe, .width = width, .tgt = dest,
                  .addr = addr, .val = val, .order = arb->order, .active = active,
-                 .won = arb->won, .imm = imm};
+                 .won = arb->won, .imm = imm, .seg = arb->pseg};
     if (!plan_holds(arb, width, R, shift, dest, addr, active, pes))
         store_plan(n, pe, width, R, shift, dest, addr, imm, active);
     /* The kept plan: its addresses moved by the same distance (both in PE memory, which is
@@ -1111,7 +1112,6 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
      * the senders stays good.  The units written into, materialised (the plan does not depend
      * on them). */
     const uint32_t delta = imm - arb->pimm;
-    memcpy(j.seg, arb->pseg, (size_t)(R + 1) * sizeof *j.seg);
     store_materialise(pe, arb->slist, arb->pns, addr, imm, width, arb->pamin + delta,
                       arb->pamax + delta);
     if (st)
