@@ -55,7 +55,8 @@ struct mp2_engine {
     uint32_t nchunks;
     chunk *ch;
     unsigned run_threads; /* threads taking part in the current pass */
-    atomic_uint *next;    /* per thread's block of ranges: the next to take in this pass */
+    uint32_t *bend;       /* a pass's ranges in a block per thread: block t from bend[t] */
+    atomic_uint *next;    /* per block: the next range to take in this pass */
     mp2_task_fn *job;     /* what they run: job(job_arg, t, run_threads) on thread t */
     void *job_arg;
     int counts_valid;     /* ch[].lx.nact are the ranges' active counts now */
@@ -156,19 +157,11 @@ static uint32_t block_lo(const struct mp2_engine *e, unsigned t)
  * that comes late, or a block whose PEs have more to do). */
 static void run_share(struct mp2_engine *e, unsigned t)
 {
-    const unsigned T = e->run_threads;
     uint32_t *act = e->act + (size_t)t * e->cap;
-    for (unsigned k = 0; k < T; k++) {
-        const unsigned b = (t + k) % T;
-        const uint32_t end = block_lo(e, b + 1);
-        for (;;) {
-            const uint32_t c = atomic_fetch_add_explicit(&e->next[b], 1, memory_order_relaxed);
-            if (c >= end)
-                break;
-            if (e->ch[c].state == CH_RUN)
-                run_chunk(e, c, act);
-        }
-    }
+    for (uint32_t k = 0, c;
+         (c = mp2_claim_range(e->next, e->bend, e->run_threads, t, &k)) != UINT32_MAX;)
+        if (e->ch[c].state == CH_RUN)
+            run_chunk(e, c, act);
 }
 
 static void *worker(void *arg)
@@ -306,8 +299,10 @@ static void share_job(void *arg, unsigned t, unsigned nt)
 /* One pass over every range still running, on the threads that come. */
 static void pass(struct mp2_engine *e)
 {
+    for (unsigned b = 0; b <= e->run_threads; b++)
+        e->bend[b] = block_lo(e, b);
     for (unsigned b = 0; b < e->run_threads; b++)
-        atomic_init(&e->next[b], block_lo(e, b));
+        atomic_init(&e->next[b], e->bend[b]);
     run_job(e, share_job, e);
 }
 
@@ -342,6 +337,8 @@ static void layout(struct mp2_engine *e)
     e->act = mp2_calloc((size_t)e->threads * e->cap, sizeof *e->act);
     free(e->next);
     e->next = mp2_calloc(e->threads, sizeof *e->next);
+    free(e->bend);
+    e->bend = mp2_calloc((size_t)e->threads + 1, sizeof *e->bend);
 }
 
 struct mp2_engine *eng_new(mp2_sim *s)
@@ -369,6 +366,7 @@ void eng_free(struct mp2_engine *e)
     free(e->cyc);
     free(e->act);
     free(e->next);
+    free(e->bend);
     free(e->ch);
     free(e->umark);
     free(e);

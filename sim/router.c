@@ -709,15 +709,8 @@ static void job_task(void *arg, unsigned t, unsigned nt)
     (void)nt;
     if (j->arb && !atomic_exchange_explicit(&j->arb_taken, 1, memory_order_relaxed))
         j->item(j, 0);
-    for (uint32_t k = 0; k < j->nb; k++) {
-        const uint32_t b = (uint32_t)((t + k) % j->nb);
-        for (;;) {
-            const uint32_t r = atomic_fetch_add_explicit(&j->cur[b], 1, memory_order_relaxed);
-            if (r >= j->bend[b + 1])
-                break;
-            j->item(j, (uint32_t)j->arb + r);
-        }
-    }
+    for (uint32_t k = 0, r; (r = mp2_claim_range(j->cur, j->bend, j->nb, t, &k)) != UINT32_MAX;)
+        j->item(j, (uint32_t)j->arb + r);
 }
 
 /* The arbitration (if j->arb) and the R ranges of j, on the threads when there are

@@ -8,6 +8,7 @@
 #ifndef MP2_NET_H
 #define MP2_NET_H
 
+#include <stdatomic.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -32,13 +33,31 @@ typedef struct mp2_net mp2_net;
 mp2_net *net_new(const mp2_machine *m);
 void net_free(mp2_net *n);
 
-/* Host threads the networks may use: run(ctx, fn, arg) calls fn(arg, t, nt) on threads
- * t = 0 .. nt-1 at once (nt = threads) and returns when all have returned.  Without it (run
- * NULL, as net_new leaves it) everything runs on the calling thread; the results are the same
- * byte for byte. */
+/* Host threads the networks may use: run(ctx, fn, arg) calls fn(arg, t, nt) on the calling
+ * thread (t = 0) and on the threads t = 1 .. nt-1 (nt = threads) that come in before it is
+ * done, and returns when every one that came in has returned.  So fn shares its work out as
+ * it goes (mp2_claim_range), any thread able to do all of it.  Without run (NULL, as net_new
+ * leaves it) everything runs on the calling thread; the results are the same byte for
+ * byte. */
 typedef void mp2_task_fn(void *arg, unsigned t, unsigned nt);
 void net_set_workers(mp2_net *n, void (*run)(void *ctx, mp2_task_fn *fn, void *arg), void *ctx,
                      unsigned threads);
+
+/* Work in ranges end[0] .. end[nb] - 1, in nb blocks (block b: ranges end[b] .. end[b + 1] - 1,
+ * claimed through cur[b], which starts at end[b]): the next range thread t takes, from its
+ * own block (t mod nb) first, whose PEs its cache holds, then from what is left of the
+ * others'; UINT32_MAX when none is left.  *k: the blocks thread t is done with (0 at first). */
+static inline uint32_t mp2_claim_range(atomic_uint *cur, const uint32_t *end, uint32_t nb,
+                                       unsigned t, uint32_t *k)
+{
+    for (; *k < nb; ++*k) {
+        const uint32_t b = (uint32_t)((t + *k) % nb);
+        const uint32_t r = atomic_fetch_add_explicit(&cur[b], 1, memory_order_relaxed);
+        if (r < end[b + 1])
+            return r;
+    }
+    return UINT32_MAX;
+}
 
 /* X-net distances a program may use (checked before a run): 0..65535 steps, wrapping round
  * the torus as often as they need; every step is paid (xnet.hop).  Negative distances are
