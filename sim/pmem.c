@@ -1,6 +1,7 @@
 /* pmem.c — the binary initial PE memory image format (NAME.pmem, layout in mp2/trace.h):
  * parser (whole or streamed), writer, and loading the image a program's .pmem directive
  * names.  Errors are "file: what", one line. */
+#define _DEFAULT_SOURCE /* preadv (Linux, the BSDs) */
 #include "mp2/trace.h"
 
 #include <stdlib.h>
@@ -8,6 +9,7 @@
 #include <string.h>
 #include <pthread.h>
 #include <unistd.h>
+#include <sys/uio.h>
 #include <lz4.h>
 #include <zlib.h>
 #define ZSTD_STATIC_LINKING_ONLY /* ZSTD_c_literalCompressionMode (zstd_chunk_params) */
@@ -380,6 +382,12 @@ static int chunked_open(const psrc *s, const char *path, chunked *c)
 
 /* ---- the column form ---- */
 
+/* A unit's kind in a chunk's table.  The writer stores a column as it is (COL_RAW) when LZ4
+ * saves less than 1/COL_RAW_SAVES of it: on the octree frames' images that is 84 % of the
+ * columns' bytes, on which LZ4 saved 0.4 %, and a reader of a file then reads them straight
+ * into PE memory instead of into a buffer to decode from. */
+enum { COL_SAME = 0, COL_LZ4 = 1, COL_RAW = 2, COL_RAW_SAVES = 8 };
+
 static uint32_t col_units(uint32_t bytes)
 {
     return (uint32_t)(((uint64_t)bytes + MP2_PMEM_COL - 1) / MP2_PMEM_COL);
@@ -430,48 +438,66 @@ typedef struct col_err {
     uint32_t crc;
 } col_err;
 
-/* The table of chunk k in columns: its kinds at src (avail bytes of its st stored there, at
- * least its head when st is consistent), checked against st; *head the bytes before the
- * units' bytes, *same the units' bytes stored once.  NULL or what is wrong. */
-static const char *cols_parse(const chunked *c, const uint8_t *src, size_t avail, size_t st,
-                              size_t *head, size_t *same)
+/* The table of chunk k (n PEs) in columns: its kinds at src (avail bytes of its st stored
+ * there, at least its head when st is consistent), checked against st; *head the bytes
+ * before the units' bytes, *same the units' bytes stored once.  NULL or what is wrong. */
+static const char *cols_parse(const chunked *c, uint32_t n, const uint8_t *src, size_t avail,
+                              size_t st, size_t *head, size_t *same)
 {
     const uint32_t units = col_units(c->bytes);
     const size_t tab = col_table(units), regs = (c->flags & MP2_PMEM_F_REGS) != 0;
-    if (st < tab)
+    if (st < tab || avail < tab)
         return "column table cut short";
     size_t ncols = 0;
     *same = 0;
     for (uint32_t v = 0; v < units; v++) {
-        if (src[v] > 1)
+        if (src[v] > COL_RAW)
             return "unknown unit kind";
-        ncols += src[v];
+        ncols += src[v] != COL_SAME;
         *same += src[v] ? 0 : col_width(c->bytes, v);
     }
     *head = tab + 4 * (ncols + regs);
     if (st < *head || avail < *head)
         return "column sizes do not add up";
     uint64_t blocks = 0;
-    for (size_t i = 0; i < ncols + regs; i++)
-        blocks += rd32(src + tab + 4 * i);
+    for (uint32_t v = 0, i = 0; v < units; v++) {
+        if (src[v] == COL_SAME)
+            continue;
+        const uint32_t sz = rd32(src + tab + 4 * i++);
+        if (src[v] == COL_RAW && sz != (uint64_t)n * col_width(c->bytes, v))
+            return "a column stored as it is has the wrong size";
+        blocks += sz;
+    }
+    if (regs)
+        blocks += rd32(src + tab + 4 * ncols);
     return (uint64_t)*head + *same + blocks != st ? "column sizes do not add up" : NULL;
 }
 
-/* Chunk k of an image in columns, its st stored bytes at src: its columns for PEs in
- * [lo, hi) handed to u (PE indices from lo; the units stored once too if u->same), in unit
- * order; its registers decoded into regs (NULL: scratch, only checked); its CRC checked.
- * scratch: col_scratch bytes.  The whole chunk is decoded and checked even when only some of
- * its PEs are wanted.  0, or -1 with *err said. */
+/* Where a chunk's blocks are (its columns in unit order, then its registers), when not one
+ * after another after the units stored once as the chunk is stored (cols_fetch): block i's
+ * stored bytes at at[i], or, for a column stored as it is, already in place at done[i]. */
+typedef struct col_blocks {
+    size_t avail; /* the bytes of the chunk's head at src */
+    const uint8_t **at;
+    uint8_t **done;
+} col_blocks;
+
+/* Chunk k of an image in columns, its st stored bytes at src (or its head there and its
+ * blocks where bl says): its columns for PEs in [lo, hi) handed to u (PE indices from lo;
+ * the units stored once too if u->same), in unit order; its registers decoded into regs
+ * (NULL: scratch, only checked); its CRC checked.  scratch: col_scratch bytes.  The whole
+ * chunk is decoded and checked even when only some of its PEs are wanted.  0, or -1 with
+ * *err said. */
 static int cols_decode(const chunked *c, uint32_t k, const uint8_t *src, size_t st, uint32_t lo,
                        uint32_t hi, const pmem_units *u, uint8_t *scratch, uint8_t *regs,
-                       col_err *err)
+                       const col_blocks *bl, col_err *err)
 {
     const uint32_t n = chunk_count(c, k), c0 = k * c->cpes, units = col_units(c->bytes);
     const uint32_t a = lo > c0 ? lo : c0, b = hi < c0 + n ? hi : c0 + n;
     const int whole = a == c0 && b == c0 + n;
     size_t head, same;
     memset(err, 0, sizeof *err);
-    if ((err->why = cols_parse(c, src, st, st, &head, &same)) != NULL)
+    if ((err->why = cols_parse(c, n, src, bl ? bl->avail : st, st, &head, &same)) != NULL)
         return -1;
     const size_t tab = col_table(units);
     uint32_t crc = mp2_crc32_more(0, src, units);
@@ -486,19 +512,33 @@ static int cols_decode(const chunked *c, uint32_t k, const uint8_t *src, size_t 
             sv += w;
             continue;
         }
-        const uint32_t sz = rd32(src + tab + 4 * bi++);
+        const uint32_t sz = rd32(src + tab + 4 * bi);
+        const uint8_t *from = bl ? bl->at[bi] : bp;
+        uint8_t *done = bl ? bl->done[bi] : NULL;
+        const size_t len = (size_t)n * w;
+        bi++;
+        bp += sz;
+        if (done) { /* read straight into place */
+            crc = mp2_crc32_more(crc, done, len);
+            continue;
+        }
         uint8_t *dst = whole && u->place ? u->place(u->ctx, a - lo, n, at, w) : NULL;
-        uint8_t *out = dst ? dst : scratch;
-        if ((err->why = lz4_block(bp, sz, out, (size_t)n * w)) != NULL)
-            return -1;
-        crc = mp2_crc32_more(crc, out, (size_t)n * w);
+        const uint8_t *out = from;
+        if (src[v] == COL_RAW) {
+            if (dst)
+                memcpy(dst, from, len);
+        } else {
+            if ((err->why = lz4_block(from, sz, dst ? dst : scratch, len)) != NULL)
+                return -1;
+            out = dst ? dst : scratch;
+        }
+        crc = mp2_crc32_more(crc, out, len);
         if (!dst && a < b)
             u->col(u->ctx, a - lo, b - a, at, out + (size_t)(a - c0) * w, w);
-        bp += sz;
     }
     if (c->flags & MP2_PMEM_F_REGS) {
         uint8_t *out = regs ? regs : scratch;
-        if ((err->why = lz4_block(bp, rd32(src + tab + 4 * bi), out,
+        if ((err->why = lz4_block(bl ? bl->at[bi] : bp, rd32(src + tab + 4 * bi), out,
                                   (size_t)n * MP2_NREGS * 4)) != NULL)
             return -1;
         crc = mp2_crc32_more(crc, out, (size_t)n * MP2_NREGS * 4);
@@ -524,7 +564,7 @@ static int cols_chunk(const char *path, const chunked *c, uint32_t k, const uint
                       uint8_t *scratch, uint8_t *regs)
 {
     col_err err;
-    return cols_decode(c, k, src, st, lo, hi, u, scratch, regs, &err) != 0
+    return cols_decode(c, k, src, st, lo, hi, u, scratch, regs, NULL, &err) != 0
                ? cols_fail(path, c, k, &err)
                : 0;
 }
@@ -700,27 +740,118 @@ static int chunk_inside(const chunked *c, uint32_t k, uint32_t lo, uint32_t hi)
     return c0 >= lo && c0 + chunk_count(c, k) <= hi;
 }
 
+/* The bytes at off into the cnt iovecs, in as few reads as the system takes; -1 if they are
+ * not all there.  iov is used up. */
+static int src_readv(const psrc *s, uint64_t off, struct iovec *iov, int cnt)
+{
+    enum { BATCH = 512 }; /* under every system's IOV_MAX */
+    while (cnt > 0) {
+        const ssize_t r = preadv(fileno(s->fp), iov, cnt < BATCH ? cnt : BATCH, (off_t)off);
+        if (r <= 0)
+            return -1;
+        off += (uint64_t)r;
+        for (size_t left = (size_t)r; left;) {
+            const size_t k = left < iov->iov_len ? left : iov->iov_len;
+            iov->iov_base = (uint8_t *)iov->iov_base + k;
+            iov->iov_len -= k;
+            left -= k;
+            if (iov->iov_len == 0) {
+                iov++;
+                cnt--;
+            }
+        }
+    }
+    return 0;
+}
+
+/* n bytes to p as the next iovec of *ni, or the last one made longer when p follows it. */
+static void iov_add(struct iovec *iov, int *ni, uint8_t *p, size_t n)
+{
+    if (n == 0)
+        return;
+    if (*ni && (uint8_t *)iov[*ni - 1].iov_base + iov[*ni - 1].iov_len == p)
+        iov[*ni - 1].iov_len += n;
+    else
+        iov[(*ni)++] = (struct iovec){p, n};
+}
+
+/* Chunk k of an image in columns from a file, all of whose PEs [lo, hi) holds: its table
+ * read, then the rest in one read (src_readv) that puts each column stored as it is straight
+ * into its place (u->place) and everything else into in after the table, where bl then says;
+ * *st its stored size.  1: read so; 0: not (its table does not parse: the caller reads it
+ * whole and cols_decode says what is wrong); -1: a read error.  iov: room for U + 2. */
+static int cols_fetch(const psrc *s, const chunked *c, uint32_t k, uint32_t lo,
+                      const pmem_units *u, uint8_t *in, col_blocks *bl, struct iovec *iov,
+                      size_t *st)
+{
+    const uint8_t *e = c->index + (size_t)k * MP2_PMEM2_ENTRY;
+    const uint64_t off = rd64(e);
+    const uint32_t n = chunk_count(c, k), c0 = k * c->cpes, units = col_units(c->bytes);
+    const size_t tab = col_table(units), regs = (c->flags & MP2_PMEM_F_REGS) != 0;
+    size_t head, same, lim = tab + 4 * ((size_t)units + 1);
+    *st = (size_t)rd64(e + 8);
+    lim = lim < *st ? lim : *st; /* the table and the sizes at most */
+    if (src_read(s, off, in, lim) != 0)
+        return -1;
+    if (cols_parse(c, n, in, lim, *st, &head, &same) != NULL)
+        return 0;
+    bl->avail = head;
+    size_t pos = head + same, bi = 0;
+    int ni = 0;
+    iov_add(iov, &ni, in + head, same);
+    for (uint32_t v = 0; v < units; v++) {
+        if (in[v] == COL_SAME)
+            continue;
+        const uint32_t sz = rd32(in + tab + 4 * bi);
+        uint8_t *dst = in[v] == COL_RAW && u->place
+                           ? u->place(u->ctx, c0 - lo, n, v * MP2_PMEM_COL, col_width(c->bytes, v))
+                           : NULL;
+        bl->done[bi] = dst;
+        bl->at[bi++] = dst ? NULL : in + pos;
+        iov_add(iov, &ni, dst ? dst : in + pos, sz);
+        pos += dst ? 0 : sz;
+    }
+    if (regs) {
+        bl->done[bi] = NULL;
+        bl->at[bi] = in + pos;
+        iov_add(iov, &ni, in + pos, rd32(in + tab + 4 * bi));
+    }
+    return src_readv(s, off + head, iov, ni) == 0 ? 1 : -1;
+}
+
 static void *col_job_run(void *arg)
 {
     col_job *j = arg;
+    const uint32_t units = col_units(j->c->bytes);
     uint8_t *in = j->s->mem ? NULL : mp2_malloc(j->c->max_stored ? j->c->max_stored : 1);
     uint8_t *cs = mp2_malloc(col_scratch(j->c));
+    struct iovec *iov = j->s->mem ? NULL : mp2_malloc(((size_t)units + 2) * sizeof *iov);
+    col_blocks bl = {0, NULL, NULL};
+    if (!j->s->mem) {
+        bl.at = mp2_malloc(((size_t)units + 1) * sizeof *bl.at);
+        bl.done = mp2_malloc(((size_t)units + 1) * sizeof *bl.done);
+    }
     pmem_units cols = *j->u;
     cols.same = NULL; /* said in the first pass */
     j->bad = UINT32_MAX;
     for (uint32_t k = j->k0; k < j->k1; k++) {
         if (!chunk_inside(j->c, k, j->lo, j->hi))
             continue; /* decoded in the first pass */
-        size_t st;
-        const uint8_t *src = chunk_stored(j->s, j->c, k, in, 0, &st);
+        size_t st = 0;
+        const int got = j->s->mem ? 0 : cols_fetch(j->s, j->c, k, j->lo, &cols, in, &bl, iov, &st);
+        const uint8_t *src = got > 0 ? in : got == 0 ? chunk_stored(j->s, j->c, k, in, 0, &st) : NULL;
         j->unread = !src;
-        if (!src || cols_decode(j->c, k, src, st, j->lo, j->hi, &cols, cs, NULL, &j->err) != 0) {
+        if (!src || cols_decode(j->c, k, src, st, j->lo, j->hi, &cols, cs, NULL,
+                                got > 0 ? &bl : NULL, &j->err) != 0) {
             j->bad = k;
             break;
         }
     }
     free(in);
     free(cs);
+    free(iov);
+    free(bl.at);
+    free(bl.done);
     return NULL;
 }
 
@@ -732,8 +863,8 @@ static int cols_plan(const psrc *s, const char *path, const chunked *c, uint32_t
     const uint8_t *src = chunk_stored(s, c, k, hb, hmax, &st);
     if (!src)
         return chunk_unread(path, c, k);
-    const char *why = cols_parse(c, src, st < hmax ? st : hmax, st, &head, &same);
     const uint32_t n = chunk_count(c, k), c0 = k * c->cpes;
+    const char *why = cols_parse(c, n, src, st < hmax ? st : hmax, st, &head, &same);
     if (why)
         return chunk_corrupt(path, k, c0, n, why);
     const uint32_t a = lo > c0 ? lo : c0, b = hi < c0 + n ? hi : c0 + n;
@@ -965,33 +1096,49 @@ static int cols_flush(pmem_writer *w, uint32_t n, size_t *st, uint32_t *crc)
         same += o[v] ? 0 : wd;
     }
     size_t sizes = tab, sv = tab + 4 * (ncols + (size_t)w->regs), at = sv + same;
-    *crc = mp2_crc32_more(0, o, units);
+    /* the CRC of the units' bytes; the kinds' (which a column's compression may change) is
+     * put before it at the end */
+    uint32_t dcrc = 0;
+    size_t dlen = 0;
     for (uint32_t v = 0; v < units; v++) {
         const uint32_t wd = col_width(w->bytes, v);
         const uint8_t *p0 = w->chunk + (size_t)v * MP2_PMEM_COL;
         if (!o[v]) {
             memcpy(o + sv, p0, wd);
-            *crc = mp2_crc32_more(*crc, p0, wd);
+            dcrc = mp2_crc32_more(dcrc, p0, wd);
+            dlen += wd;
             sv += wd;
             continue;
         }
+        const size_t len = (size_t)n * wd;
         for (uint32_t i = 0; i < n; i++)
             memcpy(w->col + (size_t)i * wd, p0 + (size_t)i * w->bytes, wd);
-        *crc = mp2_crc32_more(*crc, w->col, (size_t)n * wd);
+        dcrc = mp2_crc32_more(dcrc, w->col, len);
+        dlen += len;
         uint32_t size = 0;
-        if (lz4_put(w, w->col, (size_t)n * wd, &at, &size) != 0)
+        if (lz4_put(w, w->col, len, &at, &size) != 0)
             return -1;
+        if (size > len - len / COL_RAW_SAVES) {
+            /* LZ4 saves little: stored as it is, read straight into place */
+            at -= size;
+            memcpy(o + at, w->col, len);
+            at += len;
+            size = (uint32_t)len;
+            o[v] = COL_RAW;
+        }
         wr32(o + sizes, size);
         sizes += 4;
     }
     if (w->regs) {
         const uint8_t *r = w->chunk + (size_t)n * w->bytes;
-        *crc = mp2_crc32_more(*crc, r, (size_t)n * MP2_NREGS * 4);
+        dcrc = mp2_crc32_more(dcrc, r, (size_t)n * MP2_NREGS * 4);
+        dlen += (size_t)n * MP2_NREGS * 4;
         uint32_t size = 0;
         if (lz4_put(w, r, (size_t)n * MP2_NREGS * 4, &at, &size) != 0)
             return -1;
         wr32(o + sizes, size);
     }
+    *crc = (uint32_t)crc32_combine(mp2_crc32_more(0, o, units), dcrc, (z_off_t)dlen);
     *st = at;
     return 0;
 }

@@ -989,21 +989,29 @@ static void fix_crcs(uint8_t *f)
     put32(f + 52, mp2_crc32(f, 52));
 }
 
-/* The column form: units the same on a chunk's PEs stored once, the rest as columns; read
- * whole, by range and unit by unit (columns of whole chunks placed, of cut chunks given);
- * other forms through the units reader go to its sink; damage to the column table, to a
- * chunk's memory CRC and to the flags is one line. */
+/* The column form: units the same on a chunk's PEs stored once, the rest as columns, in LZ4
+ * or, where LZ4 saves little, as they are; read whole, by range and unit by unit (columns of
+ * whole chunks placed, of cut chunks given); other forms through the units reader go to its
+ * sink; damage to the column table, to a column, to a chunk's memory CRC and to the flags is
+ * one line. */
 static void test_columns_form(void **state)
 {
     (void)state;
     enum { CP = 100, CB = 3 * MP2_PMEM_COL + 5, CC = 8 };
     mp2_pmem_image a;
     make_image(&a, CP, CB, 1);
+    uint32_t x = 12345;
     for (uint32_t p = 0; p < CP; p++) { /* unit 0 zero, 2 the same in each chunk, 3 everywhere */
         uint8_t *r = a.data + (size_t)p * CB;
         memset(r, 0, MP2_PMEM_COL);
         memset(r + 2 * MP2_PMEM_COL, (int)(p / CC), MP2_PMEM_COL);
         memset(r + 3 * MP2_PMEM_COL, 0x33, 5);
+        /* unit 1 a column: of noise (stored as it is) in chunks 2, 5, 8 and 11, of a pattern
+         * that LZ4 halves in the others */
+        for (uint32_t i = 0; i < MP2_PMEM_COL; i++) {
+            x ^= x << 13, x ^= x >> 17, x ^= x << 5;
+            r[MP2_PMEM_COL + i] = p / CC % 3 == 2 ? (uint8_t)x : (uint8_t)(p & 1);
+        }
     }
     char ppath[512], tpath[512], lpath[512], text[512];
     snprintf(ppath, sizeof ppath, "%s/cols.pmem", tmpdir);
@@ -1062,24 +1070,42 @@ static void test_columns_form(void **state)
     uint8_t *f0;
     size_t n;
     assert_int_equal(mp2_read_file(ppath, &f0, &n), 0);
-    uint64_t ioff = 0, c1 = 0, e3 = 0, e10 = 0; /* chunk 1's start, chunks 3 and 10's ends */
+    uint64_t ioff = 0, c1 = 0, c2 = 0, e3 = 0, e10 = 0; /* chunks 1, 2's starts, 3, 10's ends */
     for (int i = 7; i >= 0; i--)
         ioff = ioff << 8 | f0[40 + i];
     for (int i = 7; i >= 0; i--) {
         c1 = c1 << 8 | (uint64_t)f0[ioff + MP2_PMEM2_ENTRY + (uint64_t)i];
+        c2 = c2 << 8 | (uint64_t)f0[ioff + 2 * MP2_PMEM2_ENTRY + (uint64_t)i];
         e3 = e3 << 8 | (uint64_t)f0[ioff + 4 * MP2_PMEM2_ENTRY + (uint64_t)i];
         e10 = e10 << 8 | (uint64_t)f0[ioff + 11 * MP2_PMEM2_ENTRY + (uint64_t)i];
     }
+    /* unit 1's kind in each chunk: in LZ4, but as it is in every third; the table of
+     * chunk 2 (4 kinds, sizes of its column and registers), its units stored once (69
+     * bytes), then its column, 8 PEs x 32 bytes */
+    for (uint32_t k = 0; k * CC < CP; k++) {
+        uint64_t ck = 0;
+        for (int i = 7; i >= 0; i--)
+            ck = ck << 8 | (uint64_t)f0[ioff + k * MP2_PMEM2_ENTRY + (uint64_t)i];
+        assert_int_equal(f0[ck + 1], k % 3 == 2 ? 2 : 1);
+    }
+    assert_int_equal(f0[c2 + 4] | f0[c2 + 5] << 8, CC * MP2_PMEM_COL);
     snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=cols.pmem pes=%d bytes=%d crc32=0x%08x\n",
              CP, CB, pmem_crc(&a));
     test_write_text(tpath, text);
-    for (int m = 0; m < 6; m++) {
+    for (int m = 0; m < 8; m++) {
         uint8_t *f = mp2_malloc(n);
         memcpy(f, f0, n);
         const char *whole, *units;
         if (m == 0) {
-            f[c1] = 2;
+            f[c1] = 3;
             whole = units = "chunk 1 (PEs 8..15): corrupt compressed data (unknown unit kind)";
+        } else if (m == 6) {
+            f[c2 + 4] ^= 1; /* the size of a column stored as it is */
+            whole = units = "chunk 2 (PEs 16..23): corrupt compressed data (a column stored as "
+                            "it is has the wrong size)";
+        } else if (m == 7) {
+            f[c2 + 4 + 8 + 69 + 100] ^= 4; /* a byte of that column */
+            whole = units = "chunk 2 (PEs 16..23): checksum mismatch: data has CRC-32";
         } else if (m == 1) {
             f[c1 + 4] ^= 1; /* the table is 4 bytes of kinds, then the sizes */
             whole = units = "chunk 1 (PEs 8..15): corrupt compressed data (column sizes do not add "

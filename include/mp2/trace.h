@@ -131,13 +131,15 @@ typedef struct mp2_pmem_image {
  * units of MP2_PMEM_COL bytes (unit u: bytes [u C', u C' + w_u) of every PE, C' =
  * MP2_PMEM_COL, w_u = min(C', bytes - u C')).  A unit whose bytes are the same on every PE
  * of the chunk is stored once; any other is a column: its bytes of each PE, PE-major
- * (n w_u bytes for a chunk of n PEs), one LZ4 block.  Zeros and data that every PE shares
- * are then not decoded at all.  A chunk of n PEs, U = ceil(bytes / C') units:
- *      U bytes, the units' kinds: 0 = the same on every PE, 1 = a column; zeros to a
- *      multiple of 4; a u32 stored size per column, in unit order, and with bit 1 one for
- *      the registers' block; the kind 0 units' bytes, w_u each, in unit order; the columns'
- *      LZ4 blocks in unit order; with bit 1 the chunk's registers (64 u32 per PE, PE-major),
- *      one LZ4 block.  The chunk's CRC-32 is of the kinds (U bytes), then each unit's bytes
+ * (n w_u bytes for a chunk of n PEs), one LZ4 block, or stored as they are when LZ4 saves
+ * little on them (a reader of a file puts those straight into place, decoding nothing).
+ * Zeros and data that every PE shares are then not decoded at all.  A chunk of n PEs,
+ * U = ceil(bytes / C') units:
+ *      U bytes, the units' kinds: 0 = the same on every PE, 1 = a column in LZ4, 2 = a column
+ *      as it is; zeros to a multiple of 4; a u32 stored size per column (n w_u for kind 2),
+ *      in unit order, and with bit 1 one for the registers' block; the kind 0 units' bytes,
+ *      w_u each, in unit order; the columns in unit order; with bit 1 the chunk's
+ *      registers (64 u32 per PE, PE-major), one LZ4 block.  The chunk's CRC-32 is of the kinds (U bytes), then each unit's bytes
  *      in unit order (w_u, or a column's n w_u), then the registers. */
 enum {
     MP2_PMEM_HEADER = 40,
