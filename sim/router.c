@@ -433,6 +433,55 @@ static uint64_t arbitrate(mp2_net *n, const uint32_t *key, mp2_netstats *st)
  * not in claimed[d_i] | U.  The port is live in rounds 0 .. its last; in each such round its
  * oldest pending request either goes through (it is the first to take a round later than all
  * earlier ones) or is blocked: a conflict. */
+/* arbitrate_ports for one word of rounds (at most 64: nearly every pattern), claimed[] zero:
+ * the port's rounds used in a register, and the round a request takes its lowest free bit.
+ * It is later than all the port's earlier ones exactly when that bit is above all of
+ * theirs, and the port is live up to its highest.  A destination port's claimed rounds are
+ * kept in a register while the port's requests go to it, rather than stored and loaded
+ * again (the requests of a cluster often go to one destination port). */
+static int arbitrate_ports64(mp2_net *n, const uint32_t *key, uint64_t *rounds,
+                             uint64_t *conflicts)
+{
+    const mp2_machine *m = n->m;
+    const uint32_t csize = m->cluster_x * m->cluster_y, nports = m->pes / csize;
+    const uint32_t gx = m->nxproc, cx = m->cluster_x, cy = m->cluster_y, pxr = gx / cx;
+    const uint32_t NONE = UINT32_MAX;
+    uint64_t *claimed = n->arb->claimed, conf = 0;
+    uint32_t last = 0;
+    for (uint32_t q = 0; q < nports; q++) {
+        const uint32_t *kq = key + (q / pxr) * cy * gx + (q % pxr) * cx;
+        uint64_t used = 0, cd = 0;
+        uint32_t heads = 0, pd = NONE;
+        for (uint32_t dy = 0; dy < cy; dy++, kq += gx)
+            for (uint32_t dx = 0; dx < cx; dx++) {
+                const uint32_t d = kq[dx];
+                if (d == NONE)
+                    continue;
+                if (d != pd) {
+                    if (pd != NONE)
+                        claimed[pd] = cd;
+                    cd = claimed[d];
+                    pd = d;
+                }
+                const uint64_t free_rounds = ~(cd | used);
+                if (!free_rounds)
+                    return -1;
+                const uint64_t bit = free_rounds & (0 - free_rounds);
+                heads += bit > used;
+                used |= bit;
+                cd |= bit;
+            }
+        if (pd != NONE)
+            claimed[pd] = cd;
+        const uint32_t live = used ? 64 - (uint32_t)__builtin_clzll(used) : 0;
+        conf += live - heads;
+        last = live > last ? live : last;
+    }
+    *rounds = last;
+    *conflicts = conf;
+    return 0;
+}
+
 static int arbitrate_ports(mp2_net *n, const uint32_t *key, uint32_t W, uint64_t *rounds,
                            uint64_t *conflicts)
 {
@@ -444,6 +493,8 @@ static int arbitrate_ports(mp2_net *n, const uint32_t *key, uint32_t W, uint64_t
     uint32_t last = 0;
     MP2_ASSERT(W >= 1 && W <= RTR_WORDS);
     memset(claimed, 0, (size_t)nports * W * sizeof *claimed);
+    if (W == 1)
+        return arbitrate_ports64(n, key, rounds, conflicts);
     for (uint32_t q = 0; q < nports; q++) {
         const uint32_t *kq = key + (q / pxr) * cy * gx + (q % pxr) * cx;
         uint64_t used[RTR_WORDS] = {0};
