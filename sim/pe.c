@@ -424,8 +424,12 @@ uint32_t pe_count_active(const mp2_pe *pe, uint32_t p0, uint32_t p1)
 const uint8_t *pe_active(mp2_pe *pe)
 {
     if (pe->active_stale) {
-        for (uint32_t p = 0; p < pe->pes; p++)
-            pe->active[p] = (uint8_t)(pe->mask[p] & 1u);
+        /* through locals: a byte store may alias pe's own fields, which would be loaded
+         * again for every PE and keep the loop scalar */
+        const uint32_t *M = pe->mask, n = pe->pes;
+        uint8_t *A = pe->active;
+        for (uint32_t p = 0; p < n; p++)
+            A[p] = (uint8_t)(M[p] & 1u);
         pe->active_stale = 0;
     }
     return pe->active;
