@@ -634,7 +634,13 @@ static int memo_stale(const mp2_net *n, uint32_t changed)
     return !(n->arb->mvalid && changed == 0);
 }
 
-/* A hash of a pattern (a look-up key only: a match is checked word for word). */
+/* A hash of a pattern (a look-up key only: a match is checked word for word); a 32 x 32-bit
+ * product a lane, which AVX2 and AVX-512 do four and eight at a time. */
+#if defined(__x86_64__) && defined(__GNUC__) && defined(__has_attribute)
+#if __has_attribute(target_clones)
+__attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
+#endif
+#endif
 static uint64_t pattern_hash(const uint32_t *key, uint32_t pes)
 {
     uint64_t h = 0;
