@@ -1654,6 +1654,62 @@ static int check_directive(const mp2_program *p, const char *path, uint32_t pes,
     return 0;
 }
 
+int pmem_column_kinds(const char *path, uint64_t count[3], uint64_t bytes[3])
+{
+    for (int i = 0; i < 3; i++)
+        count[i] = bytes[i] = 0;
+    FILE *fp = fopen(path, "rb");
+    if (!fp)
+        return mp2_error("%s: cannot open", path);
+    uint8_t head[12];
+    psrc src = {NULL, fp, 0};
+    off_t end = -1;
+    if (fread(head, 1, sizeof head, fp) != sizeof head ||
+        file_version(head, sizeof head) != MP2_PMEM_VERSION_CHUNKED) {
+        fclose(fp);
+        return 0; /* not chunked: no columns */
+    }
+    if (fseeko(fp, 0, SEEK_END) != 0 || (end = ftello(fp)) < 0) {
+        fclose(fp);
+        return mp2_error("%s: cannot seek", path);
+    }
+    src.size = (uint64_t)end;
+    chunked ck;
+    if (chunked_open(&src, path, &ck) != 0) {
+        fclose(fp);
+        return -1;
+    }
+    int rc = 0;
+    if (ck.flags & MP2_PMEM_F_COLS) {
+        const uint32_t units = col_units(ck.bytes);
+        const size_t tab = col_table(units), lim0 = tab + 4 * ((size_t)units + 1);
+        uint8_t *hb = mp2_malloc(lim0);
+        for (uint32_t k = 0; rc == 0 && k < ck.nchunks; k++) {
+            const uint8_t *e = ck.index + (size_t)k * MP2_PMEM2_ENTRY;
+            const uint64_t st = rd64(e + 8);
+            const uint32_t n = chunk_count(&ck, k);
+            const size_t lim = st < lim0 ? (size_t)st : lim0;
+            size_t hd, same;
+            const char *why = NULL;
+            if (src_read(&src, rd64(e), hb, lim) != 0) {
+                rc = chunk_unread(path, &ck, k);
+            } else if ((why = cols_parse(&ck, n, hb, lim, (size_t)st, &hd, &same)) != NULL) {
+                rc = chunk_corrupt(path, k, k * ck.cpes, n, why);
+            } else {
+                for (uint32_t v = 0, i = 0; v < units; v++) {
+                    count[hb[v]]++;
+                    bytes[hb[v]] += hb[v] == COL_SAME ? col_width(ck.bytes, v)
+                                                      : rd32(hb + tab + 4 * i++);
+                }
+            }
+        }
+        free(hb);
+    }
+    free(ck.index);
+    fclose(fp);
+    return rc;
+}
+
 /* A chunked image: its header against the directive first, then only the chunks covering
  * [lo, hi), read from the file; an image in columns unit by unit to units if given. */
 static int read_chunked(const mp2_program *p, const char *path, FILE *fp, uint32_t lo,

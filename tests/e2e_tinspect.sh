@@ -68,6 +68,12 @@ check "pmem: LZ4 form" grep -qx 'form: version 2, 13 chunks of 8 PEs, lz4' "$tmp
 "$BIN/tinspect" pmem "$tmp/k.pmem" >"$tmp/pk"
 check "pmem: same content, columns" test "$(grep '^content:' "$tmp/pc")" = "$(grep '^content:' "$tmp/pk")"
 check "pmem: columns form" grep -qx 'form: version 2, 13 chunks of 8 PEs, lz4 columns' "$tmp/pk"
+# noise: every column stored as it is (LZ4 would save nothing), 100 PEs x 50 bytes of it
+check "pmem: columns by kind, noise" grep -qx 'units of the chunks: 0 stored once (0 bytes), 0 columns in LZ4 (0 bytes), 26 columns as they are (5000 bytes)' "$tmp/pk"
+"$BIN/tinspect" mkpmem "$tmp/kz.pmem" --pes 100 --bytes 50 --fill zero --chunk-pes 8 --cols >/dev/null
+"$BIN/tinspect" pmem "$tmp/kz.pmem" >"$tmp/pkz"
+check "pmem: columns by kind, zeros" grep -qx 'units of the chunks: 26 stored once (650 bytes), 0 columns in LZ4 (0 bytes), 0 columns as they are (0 bytes)' "$tmp/pkz"
+check "pmem: no columns line for other forms" test "$(grep -c '^units of the chunks' "$tmp/pl")" = 0
 "$BIN/tinspect" mkpmem "$tmp/x.pmem" --pes 4 --bytes 4 --cols --single 2>"$tmp/err"
 check "mkpmem --cols --single is bad input" test $? -eq 2
 check "mkpmem --cols --single says why" grep -q -- '--cols is of the chunked form only' "$tmp/err"

@@ -96,7 +96,9 @@ static void usage(FILE *fp)
             "                               bytes per PE, CRC-32 of the memory, of the PE\n"
             "                               registers and of the ACU registers: equal for\n"
             "                               equal contents whatever the form) and a \"form:\"\n"
-            "                               line (version, chunks, compression)\n"
+            "                               line (version, chunks, compression); in columns,\n"
+            "                               the chunks' units by kind (stored once, LZ4,\n"
+            "                               as they are) and their stored bytes\n"
             "\n"
             "Exit status: 0 ok, 2 bad input (one line: file:line:col: what is wrong).\n");
 }
@@ -591,6 +593,15 @@ static int cmd_pmem(int argc, char **argv)
         printf("form: version 2, %u chunks of %u PEs, %s\n", le32(h + 28), le32(h + 24), codec);
     else
         printf("form: version 1, one stream, %s\n", codec);
+    if (flags & MP2_PMEM_F_COLS) {
+        uint64_t n[3], b[3];
+        if (pmem_column_kinds(argv[0], n, b) != 0)
+            return MP2_EXIT_INPUT;
+        printf("units of the chunks: %llu stored once (%llu bytes), %llu columns in LZ4 "
+               "(%llu bytes), %llu columns as they are (%llu bytes)\n",
+               (unsigned long long)n[0], (unsigned long long)b[0], (unsigned long long)n[1],
+               (unsigned long long)b[1], (unsigned long long)n[2], (unsigned long long)b[2]);
+    }
     return 0;
 }
 

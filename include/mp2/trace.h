@@ -224,6 +224,10 @@ int trace_save(const mp2_program *p, const char *path);
  * check it against the directive's PE count, size and CRC.  0 or -1. */
 int trace_load_pmem(const mp2_program *p, mp2_pmem_image *img);
 int pmem_read(const char *path, mp2_pmem_image *img);
+/* An image in columns: its chunks' units by kind (0 stored once, 1 a column in LZ4, 2 a
+ * column as it is), how many and their stored bytes; all zero for any other form.  0, or -1
+ * with the error said (a chunk's table that does not parse is corrupt). */
+int pmem_column_kinds(const char *path, uint64_t count[3], uint64_t bytes[3]);
 /* The same checks as trace_load_pmem, without holding the image: the memory part of the
  * payload is handed to sink in pieces (offset into the PE-major memory, bytes, length), as it
  * is decompressed.  On an error the sink may have seen part of the data.  0 or -1. */
