@@ -1079,9 +1079,14 @@ static void store_plan(mp2_net *n, const mp2_pe *pe, unsigned width, uint32_t R,
             const uint32_t a = addr[q] + imm;
             unsigned w = full;
             if (k <= 16) {
-                /* each earlier range [b, b + width), without branches: the distance b - a
-                 * (or a - b) is out of range, 4 in the tables, unless they overlap */
-                for (uint32_t e = 0; e < i; e++) {
+                /* whether an earlier range [b, b + width) overlaps (|b - a| < width): the
+                 * senders of a group mostly write apart (the octree frames' compositing:
+                 * 5-16 a target, no collision); then each, without branches: the distance
+                 * b - a (or a - b) is out of range, 4 in the tables, unless they overlap */
+                uint32_t hit = 0;
+                for (uint32_t e = 0; e < i; e++)
+                    hit |= seen[e] - a + (width - 1) < 2 * width - 1;
+                for (uint32_t e = 0; hit && e < i; e++) {
                     const uint32_t b = seen[e], up = b - a, down = a - b;
                     w &= keep_up[up < 4 ? up : 4] & keep_down[down < 4 ? down : 4];
                 }
