@@ -1057,8 +1057,8 @@ static void store_plan(mp2_net *n, const mp2_pe *pe, unsigned width, uint32_t R,
      * overlapping unaligned one, counts one collision and writes only the bytes it won.
      * Every sender of an operation writes `width` bytes, and every byte in an earlier
      * sender's range was written by it or by one before it, so a sender wins the bytes of
-     * its range outside all earlier ranges.  A small group compares ranges pairwise; a large
-     * one keeps the bytes written per aligned word in the set.  A lone sender wins all. */
+     * its range outside all earlier ranges.  A group of up to 32 compares ranges pairwise; a
+     * larger one keeps the bytes written per aligned word in the set.  A lone sender wins all. */
     if (++n->hepoch == 0) {
         for (uint32_t i = 0; i < n->hsize; i++)
             n->hslot[i].tag = 0;
@@ -1074,11 +1074,11 @@ static void store_plan(mp2_net *n, const mp2_pe *pe, unsigned width, uint32_t R,
     }
     for (uint32_t g = 0; g < nm; g++) {
         const uint32_t t = mlist[g], k = tg[t].cnt;
-        uint32_t seen[16]; /* the addresses of the group's senders so far */
+        uint32_t seen[32]; /* the addresses of the group's senders so far */
         for (uint32_t i = 0, q = tg[t].first; i < k; i++, q = snext[q]) {
             const uint32_t a = addr[q] + imm;
             unsigned w = full;
-            if (k <= 16) {
+            if (k <= 32) {
                 /* whether an earlier range [b, b + width) overlaps (|b - a| < width): the
                  * senders of a group mostly write apart (the octree frames' compositing:
                  * 5-16 a target, no collision); then each, without branches: the distance
