@@ -417,28 +417,12 @@ static uint64_t arbitrate(mp2_net *n, const uint32_t *key, mp2_netstats *st)
     return rounds;
 }
 
-/* The same arbitration, port by port instead of round by round, for a pattern that needs at
- * most 64 W rounds (W <= RTR_WORDS): returns 0 with the rounds in *rounds and the conflicts
- * in *conflicts, or -1 (a port found no free round among them: the caller tries more, or
- * arbitrates round by round).
- *
- * A port's choices in round r depend only on which destination ports the lower ports claimed
- * in round r and on its own earlier rounds, so the ports can be taken in port order, each
- * through all its rounds, with per destination port the rounds lower ports claimed it in
- * (claimed[d], bit r: round r).  Within a port, its request i (PE order) is opened in the
- * first round in which its destination is free and no earlier request of the port opened:
- * in a round in which an earlier pending request is free, the oldest such one goes instead,
- * and in every other round in which request i is free and pending it is the oldest free one.
- * So with U the rounds the port's earlier requests took, request i takes the lowest round
- * not in claimed[d_i] | U.  The port is live in rounds 0 .. its last; in each such round its
- * oldest pending request either goes through (it is the first to take a round later than all
- * earlier ones) or is blocked: a conflict. */
-/* arbitrate_ports for one word of rounds (at most 64: nearly every pattern), claimed[] zero:
- * the port's rounds used in a register, and the round a request takes its lowest free bit.
- * It is later than all the port's earlier ones exactly when that bit is above all of
- * theirs, and the port is live up to its highest.  A destination port's claimed rounds are
- * kept in a register while the port's requests go to it, rather than stored and loaded
- * again (the requests of a cluster often go to one destination port). */
+/* arbitrate_ports (below) for one word of rounds (at most 64: nearly every pattern), with
+ * claimed[] zero: the port's rounds used in a register, and the round a request takes the
+ * lowest free bit.  It is later than all the port's earlier ones exactly when that bit is
+ * above all of theirs, and the port is live up to its highest.  A destination port's
+ * claimed rounds are kept in a register while the port's requests go to it, rather than
+ * stored and loaded again (the requests of a cluster often go to one destination port). */
 static int arbitrate_ports64(mp2_net *n, const uint32_t *key, uint64_t *rounds,
                              uint64_t *conflicts)
 {
@@ -482,6 +466,22 @@ static int arbitrate_ports64(mp2_net *n, const uint32_t *key, uint64_t *rounds,
     return 0;
 }
 
+/* The same arbitration, port by port instead of round by round, for a pattern that needs at
+ * most 64 W rounds (W <= RTR_WORDS): returns 0 with the rounds in *rounds and the conflicts
+ * in *conflicts, or -1 (a port found no free round among them: the caller tries more, or
+ * arbitrates round by round).
+ *
+ * A port's choices in round r depend only on which destination ports the lower ports claimed
+ * in round r and on its own earlier rounds, so the ports can be taken in port order, each
+ * through all its rounds, with per destination port the rounds lower ports claimed it in
+ * (claimed[d], bit r: round r).  Within a port, its request i (PE order) is opened in the
+ * first round in which its destination is free and no earlier request of the port opened:
+ * in a round in which an earlier pending request is free, the oldest such one goes instead,
+ * and in every other round in which request i is free and pending it is the oldest free one.
+ * So with U the rounds the port's earlier requests took, request i takes the lowest round
+ * not in claimed[d_i] | U.  The port is live in rounds 0 .. its last; in each such round its
+ * oldest pending request either goes through (it is the first to take a round later than all
+ * earlier ones) or is blocked: a conflict. */
 static int arbitrate_ports(mp2_net *n, const uint32_t *key, uint32_t W, uint64_t *rounds,
                            uint64_t *conflicts)
 {
