@@ -260,6 +260,8 @@ static void load_unit(pe_loader *ld, uint32_t p, uint32_t np, uint32_t a, uint32
             memcpy(sh, d, k);
             i = 1;
         }
+        if (stride == 0) /* the same bytes on every PE: one look */
+            i = i < np && same_piece(sh, d, k) ? np : i;
         while (i < np && same_piece(sh, d + (size_t)i * stride, k))
             i++;
         if (i == np)
