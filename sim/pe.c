@@ -899,6 +899,63 @@ static int gather_ok(const mp2_pe *pe)
            __builtin_cpu_supports("avx2");
 }
 
+/* Whether perm_load may run: an AVX-512 host. */
+static int perm_ok(void)
+{
+    return __builtin_cpu_supports("avx512f");
+}
+
+/* gather_load's 4-byte loads when every active address lies in [lo, hi], hi - lo < 1024,
+ * all of them lo modulo 4 and every unit there uniform: the table (up to 256 words of the
+ * shadow from lo) held in sixteen vector registers and each lane's word picked by
+ * permutes, sixteen PEs at a time, instead of gathered from memory.  The same words and
+ * high-water marks. */
+__attribute__((target("avx512f"))) static void perm_load(mp2_pe *pe, uint32_t p0, uint32_t p1,
+                                                      const uint32_t *A, uint32_t imm,
+                                                      uint32_t *R, uint32_t lo, uint32_t hi)
+{
+    const uint32_t *M = pe->mask;
+    uint32_t *hw = pe->hw;
+    const uint32_t words = (hi - lo) / 4 + 1; /* <= 256 */
+    const uint8_t *tab = pe->shadow + lo;
+    __m512i T[16];
+    for (uint32_t k = 0; k < 16; k++) {
+        const uint32_t left = words > 16 * k ? words - 16 * k : 0;
+        const __mmask16 lm = left >= 16 ? (__mmask16)0xffff : (__mmask16)((1u << left) - 1);
+        T[k] = _mm512_maskz_loadu_epi32(lm, tab + 64 * k);
+    }
+    const __m512i vlo = _mm512_set1_epi32((int)(lo - imm)), four = _mm512_set1_epi32(4);
+    const __m512i b5 = _mm512_set1_epi32(32), b6 = _mm512_set1_epi32(64),
+                  b7 = _mm512_set1_epi32(128);
+    for (uint32_t p = p0; p < p1; p += 16) {
+        const __mmask16 in = p + 16 <= p1 ? (__mmask16)0xffff
+                                          : (__mmask16)((1u << (p1 - p)) - 1);
+        const __m512i m = _mm512_maskz_loadu_epi32(in, M + p);
+        const __mmask16 k = _mm512_test_epi32_mask(m, m);
+        if (!k)
+            continue;
+        const __m512i a = _mm512_maskz_loadu_epi32(k, A + p); /* rA; + imm - lo below */
+        const __m512i idx = _mm512_srli_epi32(_mm512_sub_epi32(a, vlo), 2);
+        const __m512i r0 = _mm512_permutex2var_epi32(T[0], idx, T[1]);
+        const __m512i r1 = _mm512_permutex2var_epi32(T[2], idx, T[3]);
+        const __m512i r2 = _mm512_permutex2var_epi32(T[4], idx, T[5]);
+        const __m512i r3 = _mm512_permutex2var_epi32(T[6], idx, T[7]);
+        const __m512i r4 = _mm512_permutex2var_epi32(T[8], idx, T[9]);
+        const __m512i r5 = _mm512_permutex2var_epi32(T[10], idx, T[11]);
+        const __m512i r6 = _mm512_permutex2var_epi32(T[12], idx, T[13]);
+        const __m512i r7 = _mm512_permutex2var_epi32(T[14], idx, T[15]);
+        const __mmask16 k5 = _mm512_test_epi32_mask(idx, b5), k6 = _mm512_test_epi32_mask(idx, b6),
+                        k7 = _mm512_test_epi32_mask(idx, b7);
+        const __m512i s0 = _mm512_mask_blend_epi32(k5, r0, r1), s1 = _mm512_mask_blend_epi32(k5, r2, r3);
+        const __m512i s2 = _mm512_mask_blend_epi32(k5, r4, r5), s3 = _mm512_mask_blend_epi32(k5, r6, r7);
+        const __m512i t0 = _mm512_mask_blend_epi32(k6, s0, s1), t1 = _mm512_mask_blend_epi32(k6, s2, s3);
+        _mm512_mask_storeu_epi32(R + p, k, _mm512_mask_blend_epi32(k7, t0, t1));
+        const __m512i top = _mm512_add_epi32(_mm512_add_epi32(a, _mm512_set1_epi32((int)imm)), four);
+        const __m512i h = _mm512_maskz_loadu_epi32(k, hw + p);
+        _mm512_mask_storeu_epi32(hw + p, k, _mm512_max_epu32(h, top));
+    }
+}
+
 /* An indirect load of width 1 or 4 from uniform units (a table every PE holds alike, kept
  * once in the shadow) on PEs [p0, p1), eight PEs at a time: each lane's unit stride (0
  * uniform, MP2_UNIT materialised) gathered from the unit table (not when every unit between
@@ -925,7 +982,7 @@ __attribute__((target("avx2"))) static uint32_t gather_load(mp2_pe *pe, uint32_t
     const __m256i keep = width == 1 ? _mm256_set1_epi32(0xff) : _mm256_set1_epi32(-1);
     /* the lowest and highest active address: when every unit between them is uniform, no
      * lane's unit need be looked at */
-    __m256i vlo = _mm256_set1_epi32(-1), vhi = zero;
+    __m256i vlo = _mm256_set1_epi32(-1), vhi = zero, vor = zero, vand = vlo;
     uint32_t p = p0;
     for (; p + 8 <= p1; p += 8) {
         const __m256i m = _mm256_loadu_si256((const __m256i *)(const void *)(M + p));
@@ -934,17 +991,30 @@ __attribute__((target("avx2"))) static uint32_t gather_load(mp2_pe *pe, uint32_t
         const __m256i off = _mm256_xor_si256(m, _mm256_set1_epi32(-1)); /* inactive lanes */
         vlo = _mm256_min_epu32(vlo, _mm256_or_si256(a, off));
         vhi = _mm256_max_epu32(vhi, _mm256_and_si256(a, m));
+        vor = _mm256_or_si256(vor, _mm256_and_si256(a, m));
+        vand = _mm256_and_si256(vand, _mm256_or_si256(a, off));
     }
-    uint32_t los[8], his[8], lo = UINT32_MAX, hi = 0;
+    uint32_t los[8], his[8], ors[8], ands[8], lo = UINT32_MAX, hi = 0, bor = 0, band = UINT32_MAX;
     _mm256_storeu_si256((__m256i *)(void *)los, vlo);
     _mm256_storeu_si256((__m256i *)(void *)his, vhi);
+    _mm256_storeu_si256((__m256i *)(void *)ors, vor);
+    _mm256_storeu_si256((__m256i *)(void *)ands, vand);
     for (int i = 0; i < 8; i++) {
         lo = los[i] < lo ? los[i] : lo;
         hi = his[i] > hi ? his[i] : hi;
+        bor |= ors[i];
+        band &= ands[i];
     }
     int uniform = lo <= hi;
     for (uint32_t u = lo >> MP2_UNIT_SHIFT; uniform && u <= (hi + width - 1) >> MP2_UNIT_SHIFT; u++)
         uniform = pe_uniform_unit(pe, u);
+    /* a table of at most 256 words, every address on the same word boundary as lo (the
+     * lanes past the last multiple of 8 are not in bor, band, lo, hi: only whole ranges) */
+    if (width == 4 && uniform && hi - lo < 1024 && ((bor ^ band) & 3) == 0 &&
+        (p1 - p0) % 8 == 0 && perm_ok()) {
+        perm_load(pe, p0, p1, A, imm, R, lo, hi);
+        return p1;
+    }
     p = p0;
     for (; p + 8 <= p1; p += 8) {
         __m256i m = _mm256_loadu_si256((const __m256i *)(const void *)(M + p));

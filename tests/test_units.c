@@ -250,6 +250,62 @@ static void test_indirect_mixed(void **state)
     }
 }
 
+/* Indirect 4-byte loads from a table of 256 words every PE holds alike (the host may pick
+ * each PE's word from registers instead of memory): the whole table, a window of it read
+ * two bytes off the words, addresses on different word boundaries, under a mask, and past
+ * the table's end (zeros, the high-water marks beyond the stores'). */
+static void test_table_words(void **state)
+{
+    (void)state;
+    mp2_machine m;
+    core_machine(&m);
+    enum { BASE = 4096, WORDS = 256 };
+    static char text[WORDS * 48 + 1024];
+    size_t n = (size_t)snprintf(text, sizeof text, ".mp2trace 1\n    sli s0, %d\n", BASE);
+    uint8_t tab[WORDS * 4 + 8] = {0};
+    for (uint32_t i = 0; i < WORDS; i++) {
+        const uint32_t v = 0x9E3779B9u * (i + 1);
+        memcpy(tab + 4 * i, &v, 4);
+        n += (size_t)snprintf(text + n, sizeof text - n, "    li r9, %u\n    st32 r9, s0, %u\n", v,
+                              4 * i);
+    }
+    snprintf(text + n, sizeof text - n,
+             "    iproc r0\n"
+             "    andi r1, r0, 255\n"
+             "    muli r1, r1, 4\n"
+             "    ldx32 r2, r1, %d\n"       /* word p mod 256 */
+             "    modi r3, r0, 200\n"
+             "    muli r3, r3, 4\n"
+             "    ldx32 r4, r3, %d\n"       /* two bytes into word p mod 200 */
+             "    andi r5, r0, 7\n"
+             "    ldx32 r6, r5, %d\n"       /* bytes p mod 8 .. + 3 */
+             "    andi r7, r0, 1\n"
+             "    if r7\n"
+             "        ldx32 r8, r1, %d\n"   /* odd PEs only */
+             "    endif\n"
+             "    ldx32 r10, r1, %d\n"      /* past the table: zeros */
+             "    halt\n",
+             BASE, BASE + 2, BASE, BASE, BASE + 4 * WORDS);
+    for (int k = 0; k < MODES; k++) {
+        simtest t;
+        run_mode(&t, &m, text, k);
+        for (uint32_t p = 0; p < PES; p++) {
+            uint32_t w2, w4, w6;
+            memcpy(&w2, tab + 4 * (p % 256), 4);
+            memcpy(&w4, tab + 4 * (p % 200) + 2, 4);
+            memcpy(&w6, tab + p % 8, 4);
+            assert_int_equal(reg(&t, 2, p), w2);
+            assert_int_equal(reg(&t, 4, p), w4);
+            assert_int_equal(reg(&t, 6, p), w6);
+            assert_int_equal(reg(&t, 8, p), (p & 1) ? w2 : 0);
+            assert_int_equal(reg(&t, 10, p), 0);
+            assert_int_equal(t.s.pe.hw[p], BASE + 4 * WORDS + 4 * (p % 256) + 4);
+        }
+        assert_true(pe_uniform_unit(&t.s.pe, BASE / MP2_UNIT));
+        simtest_free(&t);
+    }
+}
+
 /* Image loading: every PE the same except the last one, in one unit; pieces delivered in
  * odd sizes; an image of fewer PEs than the array (the rest stays zero). */
 static void test_image_units(void **state)
@@ -519,6 +575,7 @@ int main(void)
         cmocka_unit_test(test_straddling),
         cmocka_unit_test(test_partial_mask_store),
         cmocka_unit_test(test_indirect_mixed),
+        cmocka_unit_test(test_table_words),
         cmocka_unit_test(test_image_units),
         cmocka_unit_test(test_image_columns),
         cmocka_unit_test(test_router_store_uniform),
