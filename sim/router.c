@@ -216,6 +216,24 @@ static uint64_t heap_pop(uint64_t *h, uint32_t *len)
     return top;
 }
 
+/* The source ports of the arbitration: a port is a cluster of cx x cy PEs (the clusters tile
+ * the grid of gx PEs a row), ports numbered row-major, pxr of them a row. */
+typedef struct port_grid {
+    uint32_t nports, gx, cx, cy, pxr;
+} port_grid;
+
+static port_grid grid_of(const mp2_machine *m)
+{
+    const uint32_t cx = m->cluster_x, cy = m->cluster_y;
+    return (port_grid){m->pes / (cx * cy), m->nxproc, cx, cy, m->nxproc / cx};
+}
+
+/* The first PE of port q (its PEs: cy rows of cx from there, gx apart). */
+static uint32_t port_pe0(const port_grid *g, uint32_t q)
+{
+    return (q / g->pxr) * g->cy * g->gx + (q % g->pxr) * g->cx;
+}
+
 /* Route one request per PE whose key[p] (its destination port) is not UINT32_MAX; returns
  * the rounds.
  *
@@ -231,16 +249,14 @@ static uint64_t heap_pop(uint64_t *h, uint32_t *len)
  * conflicts as visiting every port in every round. */
 static uint64_t arbitrate(mp2_net *n, const uint32_t *key, mp2_netstats *st)
 {
-    const mp2_machine *m = n->m;
-    const uint32_t csize = m->cluster_x * m->cluster_y, nports = m->pes / csize;
+    const port_grid g = grid_of(n->m);
+    const uint32_t csize = g.cx * g.cy, nports = g.nports, gx = g.gx, cx = g.cx, cy = g.cy;
     struct rtr_arb *a = arb_get(n, nports);
     const uint32_t NONE = UINT32_MAX;
-    /* The requests by source port, each port's in PE order: a port is a cluster of
-     * cluster_x x cluster_y PEs (the clusters tile the grid), ports numbered row-major. */
-    const uint32_t gx = m->nxproc, cx = m->cluster_x, cy = m->cluster_y, pxr = gx / cx;
+    /* The requests by source port, each port's in PE order. */
     uint32_t pending = 0;
     for (uint32_t q = 0; q < nports; q++) {
-        const uint32_t p0 = (q / pxr) * cy * gx + (q % pxr) * cx;
+        const uint32_t p0 = port_pe0(&g, q);
         n->qhead[q] = a->qcur[q] = pending;
         for (uint32_t dy = 0; dy < cy; dy++)
             for (uint32_t dx = 0; dx < cx; dx++) {
@@ -423,17 +439,14 @@ static uint64_t arbitrate(mp2_net *n, const uint32_t *key, mp2_netstats *st)
  * above all of theirs, and the port is live up to its highest.  A destination port's
  * claimed rounds are kept in a register while the port's requests go to it, rather than
  * stored and loaded again (the requests of a cluster often go to one destination port). */
-static int arbitrate_ports64(mp2_net *n, const uint32_t *key, uint64_t *rounds,
-                             uint64_t *conflicts)
+static int arbitrate_ports64(mp2_net *n, const port_grid *g, const uint32_t *key,
+                             uint64_t *rounds, uint64_t *conflicts)
 {
-    const mp2_machine *m = n->m;
-    const uint32_t csize = m->cluster_x * m->cluster_y, nports = m->pes / csize;
-    const uint32_t gx = m->nxproc, cx = m->cluster_x, cy = m->cluster_y, pxr = gx / cx;
-    const uint32_t NONE = UINT32_MAX;
+    const uint32_t gx = g->gx, cx = g->cx, cy = g->cy, NONE = UINT32_MAX;
     uint64_t *claimed = n->arb->claimed, conf = 0;
     uint32_t last = 0;
-    for (uint32_t q = 0; q < nports; q++) {
-        const uint32_t *kq = key + (q / pxr) * cy * gx + (q % pxr) * cx;
+    for (uint32_t q = 0; q < g->nports; q++) {
+        const uint32_t *kq = key + port_pe0(g, q);
         uint64_t used = 0, cd = 0;
         uint32_t heads = 0, pd = NONE;
         for (uint32_t dy = 0; dy < cy; dy++, kq += gx)
@@ -485,18 +498,16 @@ static int arbitrate_ports64(mp2_net *n, const uint32_t *key, uint64_t *rounds,
 static int arbitrate_ports(mp2_net *n, const uint32_t *key, uint32_t W, uint64_t *rounds,
                            uint64_t *conflicts)
 {
-    const mp2_machine *m = n->m;
-    const uint32_t csize = m->cluster_x * m->cluster_y, nports = m->pes / csize;
-    const uint32_t gx = m->nxproc, cx = m->cluster_x, cy = m->cluster_y, pxr = gx / cx;
-    const uint32_t NONE = UINT32_MAX;
+    const port_grid g = grid_of(n->m);
+    const uint32_t nports = g.nports, gx = g.gx, cx = g.cx, cy = g.cy, NONE = UINT32_MAX;
     uint64_t *claimed = n->arb->claimed, conf = 0;
     uint32_t last = 0;
     MP2_ASSERT(W >= 1 && W <= RTR_WORDS);
     memset(claimed, 0, (size_t)nports * W * sizeof *claimed);
     if (W == 1)
-        return arbitrate_ports64(n, key, rounds, conflicts);
+        return arbitrate_ports64(n, &g, key, rounds, conflicts);
     for (uint32_t q = 0; q < nports; q++) {
-        const uint32_t *kq = key + (q / pxr) * cy * gx + (q % pxr) * cx;
+        const uint32_t *kq = key + port_pe0(&g, q);
         uint64_t used[RTR_WORDS] = {0};
         uint32_t live = 0, heads = 0; /* rounds 0 .. live - 1; heads that went through */
         for (uint32_t dy = 0; dy < cy; dy++, kq += gx)
