@@ -1654,6 +1654,17 @@ static int check_directive(const mp2_program *p, const char *path, uint32_t pes,
     return 0;
 }
 
+/* The open file fp (path in messages) as a source of its whole size. */
+static int src_of_file(FILE *fp, const char *path, psrc *src)
+{
+    *src = (psrc){NULL, fp, 0};
+    off_t end = -1;
+    if (fseeko(fp, 0, SEEK_END) != 0 || (end = ftello(fp)) < 0)
+        return mp2_error("%s: cannot seek", path);
+    src->size = (uint64_t)end;
+    return 0;
+}
+
 int pmem_column_kinds(const char *path, uint64_t count[3], uint64_t bytes[3])
 {
     for (int i = 0; i < 3; i++)
@@ -1662,20 +1673,14 @@ int pmem_column_kinds(const char *path, uint64_t count[3], uint64_t bytes[3])
     if (!fp)
         return mp2_error("%s: cannot open", path);
     uint8_t head[12];
-    psrc src = {NULL, fp, 0};
-    off_t end = -1;
+    psrc src;
     if (fread(head, 1, sizeof head, fp) != sizeof head ||
         file_version(head, sizeof head) != MP2_PMEM_VERSION_CHUNKED) {
         fclose(fp);
         return 0; /* not chunked: no columns */
     }
-    if (fseeko(fp, 0, SEEK_END) != 0 || (end = ftello(fp)) < 0) {
-        fclose(fp);
-        return mp2_error("%s: cannot seek", path);
-    }
-    src.size = (uint64_t)end;
     chunked ck;
-    if (chunked_open(&src, path, &ck) != 0) {
+    if (src_of_file(fp, path, &src) != 0 || chunked_open(&src, path, &ck) != 0) {
         fclose(fp);
         return -1;
     }
@@ -1715,13 +1720,9 @@ int pmem_column_kinds(const char *path, uint64_t count[3], uint64_t bytes[3])
 static int read_chunked(const mp2_program *p, const char *path, FILE *fp, uint32_t lo,
                         uint32_t hi, ranged *r, const pmem_units *units)
 {
-    psrc src = {NULL, fp, 0};
-    if (fseeko(fp, 0, SEEK_END) != 0)
-        return mp2_error("%s: cannot seek", path);
-    off_t end = ftello(fp);
-    if (end < 0)
-        return mp2_error("%s: cannot seek", path);
-    src.size = (uint64_t)end;
+    psrc src;
+    if (src_of_file(fp, path, &src) != 0)
+        return -1;
     chunked ck;
     directive_context(p);
     int rc = chunked_open(&src, path, &ck);
