@@ -262,8 +262,9 @@ static void load_unit(pe_loader *ld, uint32_t p, uint32_t np, uint32_t a, uint32
         }
         if (stride == 0) /* the same bytes on every PE: one look */
             i = i < np && same_piece(sh, d, k) ? np : i;
-        while (i < np && same_piece(sh, d + (size_t)i * stride, k))
-            i++;
+        else
+            while (i < np && same_piece(sh, d + (size_t)i * stride, k))
+                i++;
         if (i == np)
             return;
         load_materialise(ld, u, p + i);
@@ -924,7 +925,8 @@ __attribute__((target("avx512f"))) static void perm_load(mp2_pe *pe, uint32_t p0
         const __mmask16 lm = left >= 16 ? (__mmask16)0xffff : (__mmask16)((1u << left) - 1);
         T[k] = _mm512_maskz_loadu_epi32(lm, tab + 64 * k);
     }
-    const __m512i vlo = _mm512_set1_epi32((int)(lo - imm)), four = _mm512_set1_epi32(4);
+    /* a lane's word index (rA + imm - lo) / 4, its high-water mark rA + imm + 4 */
+    const __m512i vlo = _mm512_set1_epi32((int)(lo - imm)), vtop = _mm512_set1_epi32((int)(imm + 4));
     const __m512i b5 = _mm512_set1_epi32(32), b6 = _mm512_set1_epi32(64),
                   b7 = _mm512_set1_epi32(128);
     for (uint32_t p = p0; p < p1; p += 16) {
@@ -934,7 +936,7 @@ __attribute__((target("avx512f"))) static void perm_load(mp2_pe *pe, uint32_t p0
         const __mmask16 k = _mm512_test_epi32_mask(m, m);
         if (!k)
             continue;
-        const __m512i a = _mm512_maskz_loadu_epi32(k, A + p); /* rA; + imm - lo below */
+        const __m512i a = _mm512_maskz_loadu_epi32(k, A + p);
         const __m512i idx = _mm512_srli_epi32(_mm512_sub_epi32(a, vlo), 2);
         const __m512i r0 = _mm512_permutex2var_epi32(T[0], idx, T[1]);
         const __m512i r1 = _mm512_permutex2var_epi32(T[2], idx, T[3]);
@@ -950,9 +952,8 @@ __attribute__((target("avx512f"))) static void perm_load(mp2_pe *pe, uint32_t p0
         const __m512i s2 = _mm512_mask_blend_epi32(k5, r4, r5), s3 = _mm512_mask_blend_epi32(k5, r6, r7);
         const __m512i t0 = _mm512_mask_blend_epi32(k6, s0, s1), t1 = _mm512_mask_blend_epi32(k6, s2, s3);
         _mm512_mask_storeu_epi32(R + p, k, _mm512_mask_blend_epi32(k7, t0, t1));
-        const __m512i top = _mm512_add_epi32(_mm512_add_epi32(a, _mm512_set1_epi32((int)imm)), four);
         const __m512i h = _mm512_maskz_loadu_epi32(k, hw + p);
-        _mm512_mask_storeu_epi32(hw + p, k, _mm512_max_epu32(h, top));
+        _mm512_mask_storeu_epi32(hw + p, k, _mm512_max_epu32(h, _mm512_add_epi32(a, vtop)));
     }
 }
 
