@@ -957,6 +957,45 @@ __attribute__((target("avx512f"))) static void perm_load(mp2_pe *pe, uint32_t p0
     }
 }
 
+/* gather_load's first pass over PEs [p0, p1), whole eights: the lowest and highest active
+ * address rA + imm (lo > hi when none is active) and, with bits, the OR and the AND of them
+ * (else bor = 0, band = ~0).  Inlined with bits a constant, so that without it the loop does
+ * not work them out. */
+__attribute__((target("avx2"))) static inline __attribute__((always_inline)) void
+addr_span(const uint32_t *M, const uint32_t *A, __m256i vimm, uint32_t p0, uint32_t p1,
+          int bits, uint32_t *lo, uint32_t *hi, uint32_t *bor, uint32_t *band)
+{
+    const __m256i ones = _mm256_set1_epi32(-1);
+    __m256i vlo = ones, vhi = _mm256_setzero_si256(), vor = vhi, vand = ones;
+    for (uint32_t p = p0; p + 8 <= p1; p += 8) {
+        const __m256i m = _mm256_loadu_si256((const __m256i *)(const void *)(M + p));
+        const __m256i a =
+            _mm256_add_epi32(_mm256_loadu_si256((const __m256i *)(const void *)(A + p)), vimm);
+        const __m256i off = _mm256_xor_si256(m, ones); /* inactive lanes */
+        vlo = _mm256_min_epu32(vlo, _mm256_or_si256(a, off));
+        vhi = _mm256_max_epu32(vhi, _mm256_and_si256(a, m));
+        if (bits) {
+            vor = _mm256_or_si256(vor, _mm256_and_si256(a, m));
+            vand = _mm256_and_si256(vand, _mm256_or_si256(a, off));
+        }
+    }
+    uint32_t los[8], his[8], ors[8], ands[8];
+    _mm256_storeu_si256((__m256i *)(void *)los, vlo);
+    _mm256_storeu_si256((__m256i *)(void *)his, vhi);
+    _mm256_storeu_si256((__m256i *)(void *)ors, vor);
+    _mm256_storeu_si256((__m256i *)(void *)ands, vand);
+    *lo = UINT32_MAX;
+    *hi = 0;
+    *bor = 0;
+    *band = UINT32_MAX;
+    for (int i = 0; i < 8; i++) {
+        *lo = los[i] < *lo ? los[i] : *lo;
+        *hi = his[i] > *hi ? his[i] : *hi;
+        *bor |= ors[i];
+        *band &= ands[i];
+    }
+}
+
 /* An indirect load of width 1 or 4 from uniform units (a table every PE holds alike, kept
  * once in the shadow) on PEs [p0, p1), eight PEs at a time: each lane's unit stride (0
  * uniform, MP2_UNIT materialised) gathered from the unit table (not when every unit between
@@ -981,42 +1020,25 @@ __attribute__((target("avx2"))) static uint32_t gather_load(mp2_pe *pe, uint32_t
     const __m256i lim = _mm256_set1_epi32(MP2_UNIT - (int)width); /* in-unit offsets that fit */
     const __m256i low = width == 1 ? _mm256_set1_epi32(~3) : _mm256_set1_epi32(-1);
     const __m256i keep = width == 1 ? _mm256_set1_epi32(0xff) : _mm256_set1_epi32(-1);
-    /* the lowest and highest active address: when every unit between them is uniform, no
-     * lane's unit need be looked at */
-    __m256i vlo = _mm256_set1_epi32(-1), vhi = zero, vor = zero, vand = vlo;
-    uint32_t p = p0;
-    for (; p + 8 <= p1; p += 8) {
-        const __m256i m = _mm256_loadu_si256((const __m256i *)(const void *)(M + p));
-        const __m256i a =
-            _mm256_add_epi32(_mm256_loadu_si256((const __m256i *)(const void *)(A + p)), vimm);
-        const __m256i off = _mm256_xor_si256(m, _mm256_set1_epi32(-1)); /* inactive lanes */
-        vlo = _mm256_min_epu32(vlo, _mm256_or_si256(a, off));
-        vhi = _mm256_max_epu32(vhi, _mm256_and_si256(a, m));
-        vor = _mm256_or_si256(vor, _mm256_and_si256(a, m));
-        vand = _mm256_and_si256(vand, _mm256_or_si256(a, off));
-    }
-    uint32_t los[8], his[8], ors[8], ands[8], lo = UINT32_MAX, hi = 0, bor = 0, band = UINT32_MAX;
-    _mm256_storeu_si256((__m256i *)(void *)los, vlo);
-    _mm256_storeu_si256((__m256i *)(void *)his, vhi);
-    _mm256_storeu_si256((__m256i *)(void *)ors, vor);
-    _mm256_storeu_si256((__m256i *)(void *)ands, vand);
-    for (int i = 0; i < 8; i++) {
-        lo = los[i] < lo ? los[i] : lo;
-        hi = his[i] > hi ? his[i] : hi;
-        bor |= ors[i];
-        band &= ands[i];
-    }
+    /* the lowest and highest active address (when every unit between them is uniform, no
+     * lane's unit need be looked at), and for perm_load the bits every address has set and
+     * those any has */
+    const int perm = width == 4 && perm_ok();
+    uint32_t lo, hi, bor, band;
+    if (perm)
+        addr_span(M, A, vimm, p0, p1, 1, &lo, &hi, &bor, &band);
+    else
+        addr_span(M, A, vimm, p0, p1, 0, &lo, &hi, &bor, &band);
     int uniform = lo <= hi;
     for (uint32_t u = lo >> MP2_UNIT_SHIFT; uniform && u <= (hi + width - 1) >> MP2_UNIT_SHIFT; u++)
         uniform = pe_uniform_unit(pe, u);
     /* a table of at most 256 words, every address on the same word boundary as lo (the
      * lanes past the last multiple of 8 are not in bor, band, lo, hi: only whole ranges) */
-    if (width == 4 && uniform && hi - lo < 1024 && ((bor ^ band) & 3) == 0 &&
-        (p1 - p0) % 8 == 0 && perm_ok()) {
+    if (perm && uniform && hi - lo < 1024 && ((bor ^ band) & 3) == 0 && (p1 - p0) % 8 == 0) {
         perm_load(pe, p0, p1, A, imm, R, lo, hi);
         return p1;
     }
-    p = p0;
+    uint32_t p = p0;
     for (; p + 8 <= p1; p += 8) {
         __m256i m = _mm256_loadu_si256((const __m256i *)(const void *)(M + p));
         if (_mm256_testz_si256(m, m))
