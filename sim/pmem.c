@@ -382,11 +382,14 @@ static int chunked_open(const psrc *s, const char *path, chunked *c)
 
 /* ---- the column form ---- */
 
-/* A unit's kind in a chunk's table.  The writer stores a column as it is (COL_RAW) when LZ4
- * saves less than 1/COL_RAW_SAVES of it: on the octree frames' images that is 84 % of the
- * columns' bytes, on which LZ4 saved 0.4 %, and a reader of a file then reads them straight
- * into PE memory instead of into a buffer to decode from. */
-enum { COL_SAME = 0, COL_LZ4 = 1, COL_RAW = 2, COL_RAW_SAVES = 8 };
+/* A unit's kind in a chunk's table.  The writer stores a column in LZ4 (COL_LZ4) only when
+ * its block takes at most 1/COL_LZ4_PART of the column's bytes, else as it is (COL_RAW), which
+ * a reader of a file reads straight into PE memory: the kernel's copy out of the page cache
+ * costs less CPU than decoding a block into place however well LZ4 did, so LZ4 is kept only
+ * where it makes the file much smaller (mostly repeats, which decode fast).  On 128^3 wto's
+ * image, whose LZ4 columns it stored in 45 % of their bytes, all-raw loading took 0.62 of the
+ * CPU (file +24 %), this rule 0.62-0.74 (file +17 %); 256^3 wto 0.72 (+8 %) and 0.74 (+4 %). */
+enum { COL_SAME = 0, COL_LZ4 = 1, COL_RAW = 2, COL_LZ4_PART = 4 };
 
 static uint32_t col_units(uint32_t bytes)
 {
@@ -1118,8 +1121,8 @@ static int cols_flush(pmem_writer *w, uint32_t n, size_t *st, uint32_t *crc)
         uint32_t size = 0;
         if (lz4_put(w, w->col, len, &at, &size) != 0)
             return -1;
-        if (size > len - len / COL_RAW_SAVES) {
-            /* LZ4 saves little: stored as it is, read straight into place */
+        if (size > len / COL_LZ4_PART) {
+            /* stored as it is, read straight into place */
             at -= size;
             memcpy(o + at, w->col, len);
             at += len;

@@ -990,7 +990,7 @@ static void fix_crcs(uint8_t *f)
 }
 
 /* The column form: units the same on a chunk's PEs stored once, the rest as columns, in LZ4
- * or, where LZ4 saves little, as they are; read whole, by range and unit by unit (columns of
+ * where LZ4 stores them in a quarter of their bytes or less, else as they are; read whole, by range and unit by unit (columns of
  * whole chunks placed, of cut chunks given); other forms through the units reader go to its
  * sink; damage to the column table, to a column, to a chunk's memory CRC and to the flags is
  * one line. */
@@ -1007,7 +1007,7 @@ static void test_columns_form(void **state)
         memset(r + 2 * MP2_PMEM_COL, (int)(p / CC), MP2_PMEM_COL);
         memset(r + 3 * MP2_PMEM_COL, 0x33, 5);
         /* unit 1 a column: of noise (stored as it is) in chunks 2, 5, 8 and 11, of a pattern
-         * that LZ4 halves in the others */
+         * that LZ4 stores in under a quarter of its bytes in the others */
         for (uint32_t i = 0; i < MP2_PMEM_COL; i++) {
             x ^= x << 13, x ^= x >> 17, x ^= x << 5;
             r[MP2_PMEM_COL + i] = p / CC % 3 == 2 ? (uint8_t)x : (uint8_t)(p & 1);

@@ -131,8 +131,9 @@ typedef struct mp2_pmem_image {
  * units of MP2_PMEM_COL bytes (unit u: bytes [u C', u C' + w_u) of every PE, C' =
  * MP2_PMEM_COL, w_u = min(C', bytes - u C')).  A unit whose bytes are the same on every PE
  * of the chunk is stored once; any other is a column: its bytes of each PE, PE-major
- * (n w_u bytes for a chunk of n PEs), one LZ4 block, or stored as they are when LZ4 saves
- * little on them (a reader of a file puts those straight into place, decoding nothing).
+ * (n w_u bytes for a chunk of n PEs), one LZ4 block, or stored as they are (a reader of a
+ * file puts those straight into place, decoding nothing; the writer stores a column so
+ * unless LZ4 takes at most a quarter of its bytes).
  * Zeros and data that every PE shares are then not decoded at all.  A chunk of n PEs,
  * U = ceil(bytes / C') units:
  *      U bytes, the units' kinds: 0 = the same on every PE, 1 = a column in LZ4, 2 = a column
