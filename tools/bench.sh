@@ -18,11 +18,17 @@
 #   x real      host CPU seconds / the real machine's seconds
 #   RSS MB      peak resident memory; decl MB: declared PMEM (.machine pmem= or the image)
 #               plus 64 registers per PE; ratio RSS / decl
+#   cold s      (the MR brain frames, the first thread count) CPU seconds of the same run
+#               again after the host has been idle COLD_IDLE seconds (default 3; 0: not
+#               run, "-"), and cold x real: on a virtual machine that hands its free memory
+#               back to the hypervisor (Linux free page reporting), the fresh memory a frame
+#               fills costs more then; on other hosts the same as cpu s
 # Public tools only: bash, /usr/bin/time, date, awk.
 set -u
 BIN=${BIN:-bin}
 FRAMES=${FRAMES:-$(dirname "$BIN")/build/bench-frames}
 THREADS=${THREADS:-1 2}
+COLD_IDLE=${COLD_IDLE:-3}
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 shopt -s nullglob
@@ -68,9 +74,9 @@ else
 fi
 traces+=(traces/bench_*.trace traces/bench/*.trace traces/frames/*.trace)
 
-printf '%-30s %3s %10s %9s %9s %7s %7s %7s %10s %10s %7s %7s %7s %7s %5s\n' trace thr \
+printf '%-30s %3s %10s %9s %9s %7s %7s %7s %10s %10s %7s %7s %7s %7s %5s %7s %7s\n' trace thr \
     PE-instr "spec ms" "cal ms" "paper" "cpu s" "wall s" "PEi/cpu-s" "PEi/wall-s" "x sim" \
-    "x real" "RSS MB" "decl MB" ratio
+    "x real" "RSS MB" "decl MB" ratio "cold s" "cold xr"
 status=0
 for tr in "${traces[@]}"; do
     name=$(basename "$tr" .trace)
@@ -86,6 +92,7 @@ for tr in "${traces[@]}"; do
             cal=$(json ms "$T/cal.json")
         fi
     fi
+    first=1
     for thr in $THREADS; do
         args=()
         [ "$thr" != - ] && args=(--threads "$thr")
@@ -96,19 +103,31 @@ for tr in "${traces[@]}"; do
             continue
         fi
         read -r u s w rss <"$T/time"
+        cold=-
+        if [ $first = 1 ] && [ "$(paper "$name")" != - ] && [ "$COLD_IDLE" != 0 ]; then
+            sleep "$COLD_IDLE"
+            if /usr/bin/time -f '%U %S' -o "$T/ctime" "$BIN/mp2sim" "$tr" --quiet \
+                "${args[@]}" 2>/dev/null; then
+                cold=$(awk '{ print $1 + $2 }' "$T/ctime")
+            fi
+        fi
+        first=0
         awk -v name="$name" -v thr="$thr" -v pei="$(json pe_instructions "$T/s.json")" \
             -v spec="$(json ms "$T/s.json")" -v cal="$cal" -v paper="$(paper "$name")" \
-            -v u="$u" -v s="$s" -v w="$w" -v rss="$rss" -v pes="$pes" -v pmem="$pmem" 'BEGIN {
+            -v u="$u" -v s="$s" -v w="$w" -v rss="$rss" -v pes="$pes" -v pmem="$pmem" \
+            -v cold="$cold" 'BEGIN {
             cpu = u + s
             decl = pes * (pmem + 64 * 4) / 1048576
             rmb = rss / 1024
             pr = paper == "-" ? "-" : sprintf("%.0f", paper)
             xr = paper == "-" ? "-" : sprintf("%.3g", cpu / (paper / 1000))
             cm = cal == "-" ? "-" : sprintf("%.2f", cal)
-            printf "%-30s %3s %10.4g %9.2f %9s %7s %7.2f %7.2f %10.3g %10.3g %7.3g %7s %7.0f %7.0f %5.2f\n",
+            cs = cold == "-" ? "-" : sprintf("%.2f", cold)
+            cx = cold == "-" || paper == "-" ? "-" : sprintf("%.3g", cold / (paper / 1000))
+            printf "%-30s %3s %10.4g %9.2f %9s %7s %7.2f %7.2f %10.3g %10.3g %7.3g %7s %7.0f %7.0f %5.2f %7s %7s\n",
                 name, thr, pei, spec, cm, pr, cpu, w, (cpu > 0 ? pei / cpu : 0),
                 (w > 0 ? pei / w : 0), (spec > 0 ? cpu / (spec / 1000) : 0), xr, rmb, decl,
-                (decl > 0 ? rmb / decl : 0)
+                (decl > 0 ? rmb / decl : 0), cs, cx
         }'
     done
 done
