@@ -8,7 +8,7 @@
 # (`make data`); then the committed traces (traces/bench_*.trace, traces/bench/, traces/frames/).
 #
 # Per trace and host thread count (THREADS, default "1 2"; a build without --threads runs
-# once), one line:
+# once), one line, from the run of median CPU seconds of RUNS runs back to back (default 3):
 #   PE-instr    plural instructions x PEs
 #   spec/cal ms simulated time on the spec machine and the calibrated one (sim/configs/*-cal.cfg)
 #   paper ms    the real MP-2's measured time (the paper's Tables 3 and 5) where it has one
@@ -29,6 +29,8 @@ BIN=${BIN:-bin}
 FRAMES=${FRAMES:-$(dirname "$BIN")/build/bench-frames}
 THREADS=${THREADS:-1 2}
 COLD_IDLE=${COLD_IDLE:-3}
+RUNS=${RUNS:-3}
+case $RUNS in '' | *[!0-9]* | 0) echo "bench: RUNS=$RUNS: must be a whole number of runs, 1 or more" >&2; exit 2 ;; esac
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 shopt -s nullglob
@@ -96,13 +98,24 @@ for tr in "${traces[@]}"; do
     for thr in $THREADS; do
         args=()
         [ "$thr" != - ] && args=(--threads "$thr")
-        if ! /usr/bin/time -f '%U %S %e %M' -o "$T/time" "$BIN/mp2sim" "$tr" --quiet \
-            --stats "$T/s.json" "${args[@]}" 2>"$T/err"; then
-            echo "bench: $tr failed: $(head -1 "$T/err")" >&2
+        : >"$T/times"
+        ok=1
+        for ((r = 0; r < RUNS; r++)); do
+            if ! /usr/bin/time -f '%U %S %e %M' -o "$T/time" "$BIN/mp2sim" "$tr" --quiet \
+                --stats "$T/s.json" "${args[@]}" 2>"$T/err"; then
+                echo "bench: $tr failed: $(head -1 "$T/err")" >&2
+                ok=0
+                break
+            fi
+            cat "$T/time" >>"$T/times"
+        done
+        if [ $ok = 0 ]; then
             status=1
             continue
         fi
-        read -r u s w rss <"$T/time"
+        # the run of median CPU seconds (the lower middle one of an even count)
+        read -r u s w rss < <(awk '{ print $1 + $2, $0 }' "$T/times" | sort -n -k1,1 |
+            awk -v n="$RUNS" 'NR == int((n + 1) / 2) { print $2, $3, $4, $5 }')
         cold=-
         if [ $first = 1 ] && [ "$(paper "$name")" != - ] && [ "$COLD_IDLE" != 0 ]; then
             sleep "$COLD_IDLE"
