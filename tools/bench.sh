@@ -135,9 +135,9 @@ for tr in "${traces[@]}"; do
             pr = paper == "-" ? "-" : sprintf("%.0f", paper)
             xr = paper == "-" ? "-" : sprintf("%.3g", cpu / (paper / 1000))
             cm = cal == "-" ? "-" : sprintf("%.2f", cal)
-            cs = cold == "-" ? "-" : sprintf("%.2f", cold)
+            cs = cold == "-" ? "-" : sprintf("%.3f", cold)
             cx = cold == "-" || paper == "-" ? "-" : sprintf("%.3g", cold / (paper / 1000))
-            printf "%-30s %3s %10.4g %9.2f %9s %7s %7.2f %7.2f %10.3g %10.3g %7.3g %7s %7.0f %7.0f %5.2f %7s %7s\n",
+            printf "%-30s %3s %10.4g %9.2f %9s %7s %7.3f %7.3f %10.3g %10.3g %7.3g %7s %7.0f %7.0f %5.2f %7s %7s\n",
                 name, thr, pei, spec, cm, pr, cpu, w, (cpu > 0 ? pei / cpu : 0),
                 (w > 0 ? pei / w : 0), (spec > 0 ? cpu / (spec / 1000) : 0), xr, rmb, decl,
                 (decl > 0 ? rmb / decl : 0), cs, cx
