@@ -23,12 +23,13 @@
 #               run, "-"), and cold x real: on a virtual machine that hands its free memory
 #               back to the hypervisor (Linux free page reporting), the fresh memory a frame
 #               fills costs more then; on other hosts the same as cpu s
-# Public tools only: bash, /usr/bin/time, date, awk.
+# Public tools only: bash (its time), /usr/bin/time, date, awk, sort.
 set -u
 BIN=${BIN:-bin}
 FRAMES=${FRAMES:-$(dirname "$BIN")/build/bench-frames}
 THREADS=${THREADS:-1 2}
 COLD_IDLE=${COLD_IDLE:-3}
+TIMEFORMAT='%3U %3S %3R'
 RUNS=${RUNS:-3}
 case $RUNS in '' | *[!0-9]* | 0) echo "bench: RUNS=$RUNS: must be a whole number of runs, 1 or more" >&2; exit 2 ;; esac
 T=$(mktemp -d)
@@ -101,13 +102,15 @@ for tr in "${traces[@]}"; do
         : >"$T/times"
         ok=1
         for ((r = 0; r < RUNS; r++)); do
-            if ! /usr/bin/time -f '%U %S %e %M' -o "$T/time" "$BIN/mp2sim" "$tr" --quiet \
-                --stats "$T/s.json" "${args[@]}" 2>"$T/err"; then
+            # CPU and wall seconds from bash's time (to the millisecond), peak RSS from
+            # /usr/bin/time (whose own times are to the centisecond)
+            if ! { time /usr/bin/time -f '%M' -o "$T/rss" "$BIN/mp2sim" "$tr" --quiet \
+                --stats "$T/s.json" "${args[@]}" 2>"$T/err"; } 2>"$T/time"; then
                 echo "bench: $tr failed: $(head -1 "$T/err")" >&2
                 ok=0
                 break
             fi
-            cat "$T/time" >>"$T/times"
+            echo "$(cat "$T/time") $(tail -1 "$T/rss")" >>"$T/times"
         done
         if [ $ok = 0 ]; then
             status=1
@@ -119,8 +122,7 @@ for tr in "${traces[@]}"; do
         cold=-
         if [ $first = 1 ] && [ "$(paper "$name")" != - ] && [ "$COLD_IDLE" != 0 ]; then
             sleep "$COLD_IDLE"
-            if /usr/bin/time -f '%U %S' -o "$T/ctime" "$BIN/mp2sim" "$tr" --quiet \
-                "${args[@]}" 2>/dev/null; then
+            if { time "$BIN/mp2sim" "$tr" --quiet "${args[@]}" 2>/dev/null; } 2>"$T/ctime"; then
                 cold=$(awk '{ print $1 + $2 }' "$T/ctime")
             fi
         fi
