@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# e2e_robust.sh — what a run leaves behind and how options are read, for mp2sim, pwarp and
-# tinspect: every numeric option parsed strictly (a table of bad values, each exit 2 with one
-# line), output paths checked before the run (exit 2, nothing written), no file of a failed
-# run left and no stale companion of an older run, temporary files removed on SIGINT/SIGTERM
-# and a killed run's .tmp cleaned by the next run, stdout that cannot be written (exit 1),
-# --tf with t0 < 0 rejected.  Run from the repository root; BIN = binaries.
+# e2e_robust.sh — what a run leaves behind and how options are read, for mp2sim, pwarp,
+# tinspect and tools/bench.sh: every numeric option parsed strictly (a table of bad values,
+# each exit 2 with one line), output paths checked before the run (exit 2, nothing written),
+# no file of a failed run left and no stale companion of an older run, temporary files
+# removed on SIGINT/SIGTERM and a killed run's .tmp cleaned by the next run, stdout that
+# cannot be written (exit 1), --tf with t0 < 0 rejected.  Run from the repository root; BIN = binaries.
 set -u
 . tests/lib_e2e.sh
 SIM=$BIN/mp2sim
@@ -184,5 +184,17 @@ for arg in abc 5x 0 010 +5 " 5" "" 2000000 99999999999999999999; do
 done
 status 0 "xcore-bench 4" "$BIN/xcore-bench" 4
 check "xcore-bench 4: its line" grep -qE '^xcore: per 64-byte line of 4 KB, two threads: rewritten [0-9.]+ ns alone, [0-9.]+ ns after the other thread read it; read [0-9.]+ ns after the other wrote it$' "$tmp/out"
+
+# tools/bench.sh (make bench): a bad count of runs or idle seconds is one line and exit 2,
+# before anything runs
+for v in x 0 1.5 -1 " 3" 03; do
+    status 2 "bench.sh RUNS='$v'" env RUNS="$v" BIN="$BIN" bash tools/bench.sh
+    check "bench.sh RUNS='$v': message" grep -q "^bench: RUNS=$v: must be a whole number of runs" "$tmp/err"
+    check "bench.sh RUNS='$v': no table" test ! -s "$tmp/out"
+done
+for v in x 1.5 -1 03; do
+    status 2 "bench.sh COLD_IDLE='$v'" env COLD_IDLE="$v" BIN="$BIN" bash tools/bench.sh
+    check "bench.sh COLD_IDLE='$v': message" grep -q "^bench: COLD_IDLE=$v: must be a whole number of seconds" "$tmp/err"
+done
 
 finish e2e_robust

@@ -989,6 +989,58 @@ static void fix_crcs(uint8_t *f)
     put32(f + 52, mp2_crc32(f, 52));
 }
 
+/* Which kind the writer gives a column: LZ4 only where the block takes at most a quarter of
+ * the column's bytes, else the column as it is (it is read straight into place, which costs
+ * less than decoding): a column of runs is in LZ4, one that LZ4 would store in about half
+ * of its bytes as it is; both read back the same. */
+static void test_columns_kind_rule(void **state)
+{
+    (void)state;
+    enum { CP = 64, CB = 2 * MP2_PMEM_COL };
+    mp2_pmem_image a;
+    make_image(&a, CP, CB, 0);
+    uint32_t x = 777;
+    uint8_t prev[16] = {0};
+    for (uint32_t p = 0; p < CP; p++) {
+        uint8_t *r = a.data + (size_t)p * CB;
+        memset(r, (int)(p & 3), MP2_PMEM_COL); /* unit 0: runs */
+        for (uint32_t i = 0; i < MP2_PMEM_COL; i++) { /* unit 1: 16 new bytes, then them again */
+            if (i < 16) {
+                x ^= x << 13, x ^= x >> 17, x ^= x << 5;
+                prev[i] = (uint8_t)x;
+            }
+            r[MP2_PMEM_COL + i] = prev[i % 16];
+        }
+    }
+    char path[512];
+    snprintf(path, sizeof path, "%s/kinds.pmem", tmpdir);
+    pmem_writer *w = pmem_writer_open(path, CP, CB, 0, MP2_PMEM_COLS, CP);
+    assert_non_null(w);
+    assert_int_equal(pmem_writer_put(w, 0, CP, a.data, CB, NULL, NULL, 0, 1), 0);
+    assert_int_equal(pmem_writer_close(w, NULL), 0);
+    uint8_t *f;
+    size_t n;
+    assert_int_equal(mp2_read_file(path, &f, &n), 0);
+    uint64_t ioff = 0, c0 = 0, sz = 0;
+    for (int i = 7; i >= 0; i--)
+        ioff = ioff << 8 | f[40 + i];
+    for (int i = 7; i >= 0; i--) {
+        c0 = c0 << 8 | (uint64_t)f[ioff + (uint64_t)i];
+        sz = sz << 8 | (uint64_t)f[ioff + 8 + (uint64_t)i];
+    }
+    assert_int_equal(f[c0], 1);     /* runs: in LZ4 */
+    assert_int_equal(f[c0 + 1], 2); /* half: as it is */
+    /* the second column's stored size is its whole size, and the chunk holds it whole */
+    assert_int_equal(f[c0 + 8] | f[c0 + 9] << 8 | f[c0 + 10] << 16, CP * MP2_PMEM_COL);
+    assert_true(sz > (uint64_t)CP * MP2_PMEM_COL);
+    free(f);
+    mp2_pmem_image b;
+    assert_int_equal(pmem_read(path, &b), 0);
+    assert_memory_equal(a.data, b.data, CP * CB);
+    pmem_free(&b);
+    pmem_free(&a);
+}
+
 /* The column form: units the same on a chunk's PEs stored once, the rest as columns, in LZ4
  * where LZ4 stores them in a quarter of their bytes or less, else as they are; read whole, by range and unit by unit (columns of
  * whole chunks placed, of cut chunks given); other forms through the units reader go to its
@@ -1211,6 +1263,7 @@ int main(void)
         cmocka_unit_test(test_chunked_writer),
         cmocka_unit_test(test_pmem_range),
         cmocka_unit_test(test_chunked_damage),
+        cmocka_unit_test(test_columns_kind_rule),
         cmocka_unit_test(test_columns_form),
         cmocka_unit_test(test_old_images_load),
     };

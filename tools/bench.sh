@@ -31,7 +31,8 @@ THREADS=${THREADS:-1 2}
 COLD_IDLE=${COLD_IDLE:-3}
 TIMEFORMAT='%3U %3S %3R'
 RUNS=${RUNS:-3}
-case $RUNS in '' | *[!0-9]* | 0) echo "bench: RUNS=$RUNS: must be a whole number of runs, 1 or more" >&2; exit 2 ;; esac
+case $RUNS in '' | *[!0-9]* | 0*) echo "bench: RUNS=$RUNS: must be a whole number of runs, 1 or more" >&2; exit 2 ;; esac
+case $COLD_IDLE in '' | *[!0-9]* | 0?*) echo "bench: COLD_IDLE=$COLD_IDLE: must be a whole number of seconds (0: no cold run)" >&2; exit 2 ;; esac
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 shopt -s nullglob
