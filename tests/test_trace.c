@@ -296,6 +296,15 @@ static void test_bad_traces(void **state)
 
 /* ---- .pmem images ---- */
 
+/* The little-endian 64-bit number at b (the chunked form's offsets and sizes). */
+static uint64_t le64(const uint8_t *b)
+{
+    uint64_t v = 0;
+    for (int i = 7; i >= 0; i--)
+        v = v << 8 | b[i];
+    return v;
+}
+
 static void make_image(mp2_pmem_image *img, uint32_t pes, uint32_t bytes, int regs)
 {
     memset(img, 0, sizeof *img);
@@ -828,13 +837,8 @@ static void test_chunked_damage(void **state)
             size_t n;
             assert_int_equal(mp2_read_file(ppath, &f, &n), 0);
             /* chunk 1 starts where the index's entry 1 says */
-            uint64_t ioff = 0, c1 = 0, s1 = 0;
-            for (int i = 7; i >= 0; i--)
-                ioff = ioff << 8 | f[40 + i];
-            for (int i = 7; i >= 0; i--) {
-                c1 = c1 << 8 | (uint64_t)f[ioff + MP2_PMEM2_ENTRY + (uint64_t)i];
-                s1 = s1 << 8 | (uint64_t)f[ioff + MP2_PMEM2_ENTRY + 8 + (uint64_t)i];
-            }
+            const uint64_t ioff = le64(f + 40), c1 = le64(f + ioff + MP2_PMEM2_ENTRY),
+                           s1 = le64(f + ioff + MP2_PMEM2_ENTRY + 8);
             const char *what;
             if (m == 0) { /* a byte inside chunk 1 */
                 f[c1 + s1 / 2] ^= 0x5a;
@@ -980,9 +984,7 @@ static void none_col(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_
 /* Bytes 0..51 of a chunked header, and an index, given back their CRCs after a change. */
 static void fix_crcs(uint8_t *f)
 {
-    uint64_t ioff = 0;
-    for (int i = 7; i >= 0; i--)
-        ioff = ioff << 8 | f[40 + i];
+    const uint64_t ioff = le64(f + 40);
     uint32_t nchunks = (uint32_t)f[28] | (uint32_t)f[29] << 8;
     size_t ilen = (size_t)nchunks * MP2_PMEM2_ENTRY + ((f[20] & MP2_PMEM_F_REGS) ? MP2_NREGS * 4 : 0);
     put32(f + ioff + ilen, mp2_crc32(f + ioff, ilen));
@@ -1021,13 +1023,7 @@ static void test_columns_kind_rule(void **state)
     uint8_t *f;
     size_t n;
     assert_int_equal(mp2_read_file(path, &f, &n), 0);
-    uint64_t ioff = 0, c0 = 0, sz = 0;
-    for (int i = 7; i >= 0; i--)
-        ioff = ioff << 8 | f[40 + i];
-    for (int i = 7; i >= 0; i--) {
-        c0 = c0 << 8 | (uint64_t)f[ioff + (uint64_t)i];
-        sz = sz << 8 | (uint64_t)f[ioff + 8 + (uint64_t)i];
-    }
+    const uint64_t ioff = le64(f + 40), c0 = le64(f + ioff), sz = le64(f + ioff + 8);
     assert_int_equal(f[c0], 1);     /* runs: in LZ4 */
     assert_int_equal(f[c0 + 1], 2); /* half: as it is */
     /* the second column's stored size is its whole size, and the chunk holds it whole */
@@ -1122,24 +1118,16 @@ static void test_columns_form(void **state)
     uint8_t *f0;
     size_t n;
     assert_int_equal(mp2_read_file(ppath, &f0, &n), 0);
-    uint64_t ioff = 0, c1 = 0, c2 = 0, e3 = 0, e10 = 0; /* chunks 1, 2's starts, 3, 10's ends */
-    for (int i = 7; i >= 0; i--)
-        ioff = ioff << 8 | f0[40 + i];
-    for (int i = 7; i >= 0; i--) {
-        c1 = c1 << 8 | (uint64_t)f0[ioff + MP2_PMEM2_ENTRY + (uint64_t)i];
-        c2 = c2 << 8 | (uint64_t)f0[ioff + 2 * MP2_PMEM2_ENTRY + (uint64_t)i];
-        e3 = e3 << 8 | (uint64_t)f0[ioff + 4 * MP2_PMEM2_ENTRY + (uint64_t)i];
-        e10 = e10 << 8 | (uint64_t)f0[ioff + 11 * MP2_PMEM2_ENTRY + (uint64_t)i];
-    }
+    /* chunks 1 and 2's starts, 3 and 10's ends */
+    const uint64_t ioff = le64(f0 + 40), c1 = le64(f0 + ioff + MP2_PMEM2_ENTRY),
+                   c2 = le64(f0 + ioff + 2 * MP2_PMEM2_ENTRY),
+                   e3 = le64(f0 + ioff + 4 * MP2_PMEM2_ENTRY),
+                   e10 = le64(f0 + ioff + 11 * MP2_PMEM2_ENTRY);
     /* unit 1's kind in each chunk: in LZ4, but as it is in every third; the table of
      * chunk 2 (4 kinds, sizes of its column and registers), its units stored once (69
      * bytes), then its column, 8 PEs x 32 bytes */
-    for (uint32_t k = 0; k * CC < CP; k++) {
-        uint64_t ck = 0;
-        for (int i = 7; i >= 0; i--)
-            ck = ck << 8 | (uint64_t)f0[ioff + k * MP2_PMEM2_ENTRY + (uint64_t)i];
-        assert_int_equal(f0[ck + 1], k % 3 == 2 ? 2 : 1);
-    }
+    for (uint32_t k = 0; k * CC < CP; k++)
+        assert_int_equal(f0[le64(f0 + ioff + k * MP2_PMEM2_ENTRY) + 1], k % 3 == 2 ? 2 : 1);
     assert_int_equal(f0[c2 + 4] | f0[c2 + 5] << 8, CC * MP2_PMEM_COL);
     snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=cols.pmem pes=%d bytes=%d crc32=0x%08x\n",
              CP, CB, pmem_crc(&a));
