@@ -476,6 +476,28 @@ static const char *cols_parse(const chunked *c, uint32_t n, const uint8_t *src, 
     return (uint64_t)*head + *same + blocks != st ? "column sizes do not add up" : NULL;
 }
 
+/* The most bytes of a chunk's table: its kinds and a size per column and for the registers. */
+static size_t col_sizes_max(uint32_t units)
+{
+    return col_table(units) + 4 * ((size_t)units + 1);
+}
+
+/* Chunk k's table read from the file into buf (col_sizes_max bytes of room; no more than
+ * the chunk's stored bytes are read) and parsed: *st the chunk's stored size, *head and *same
+ * as cols_parse, *why NULL or what is wrong with it.  0, or -1 if it could not be read. */
+static int col_table_read(const psrc *s, const chunked *c, uint32_t k, uint8_t *buf,
+                          size_t *st, size_t *head, size_t *same, const char **why)
+{
+    const uint8_t *e = c->index + (size_t)k * MP2_PMEM2_ENTRY;
+    const size_t lim = col_sizes_max(col_units(c->bytes));
+    *st = (size_t)rd64(e + 8);
+    const size_t got = lim < *st ? lim : *st;
+    if (src_read(s, rd64(e), buf, got) != 0)
+        return -1;
+    *why = cols_parse(c, chunk_count(c, k), buf, got, *st, head, same);
+    return 0;
+}
+
 /* Where a chunk's blocks are (its columns in unit order, then its registers), when not one
  * after another after the units stored once as the chunk is stored (cols_fetch): block i's
  * stored bytes at at[i], or, for a column stored as it is, already in place at done[i]. */
@@ -787,16 +809,14 @@ static int cols_fetch(const psrc *s, const chunked *c, uint32_t k, uint32_t lo,
                       const pmem_units *u, uint8_t *in, col_blocks *bl, struct iovec *iov,
                       size_t *st)
 {
-    const uint8_t *e = c->index + (size_t)k * MP2_PMEM2_ENTRY;
-    const uint64_t off = rd64(e);
+    const uint64_t off = rd64(c->index + (size_t)k * MP2_PMEM2_ENTRY);
     const uint32_t n = chunk_count(c, k), c0 = k * c->cpes, units = col_units(c->bytes);
     const size_t tab = col_table(units), regs = (c->flags & MP2_PMEM_F_REGS) != 0;
-    size_t head, same, lim = tab + 4 * ((size_t)units + 1);
-    *st = (size_t)rd64(e + 8);
-    lim = lim < *st ? lim : *st; /* the table and the sizes at most */
-    if (src_read(s, off, in, lim) != 0)
+    size_t head, same;
+    const char *why;
+    if (col_table_read(s, c, k, in, st, &head, &same, &why) != 0)
         return -1;
-    if (cols_parse(c, n, in, lim, *st, &head, &same) != NULL)
+    if (why)
         return 0;
     bl->avail = head;
     size_t pos = head + same, bi = 0;
@@ -892,7 +912,7 @@ static int cols_read(const psrc *s, const char *path, const chunked *c, uint32_t
     const uint32_t k0 = lo / c->cpes, k1 = (hi - 1) / c->cpes + 1;
     /* a chunk's head: its kinds, sizes and the units stored once, at most */
     const uint32_t units = col_units(c->bytes);
-    const size_t hmax = col_table(units) + 4 * ((size_t)units + 1) + c->bytes;
+    const size_t hmax = col_sizes_max(units) + c->bytes;
     uint8_t *hb = s->mem ? NULL : mp2_malloc(hmax > c->max_stored ? hmax : c->max_stored);
     uint8_t *cs = NULL;
     int rc = 0;
@@ -1036,7 +1056,7 @@ pmem_writer *pmem_writer_open(const char *path, uint32_t pes, uint32_t bytes, in
     if (compress == MP2_PMEM_COLS) {
         /* the table, every unit's bytes once, every unit a column at worst, the registers */
         const uint32_t units = col_units(bytes);
-        w->ccap = col_table(units) + 4 * ((size_t)units + 1) + bytes +
+        w->ccap = col_sizes_max(units) + bytes +
                   (size_t)units * (size_t)LZ4_compressBound((int)(chunk_pes * MP2_PMEM_COL)) +
                   (regs ? (size_t)LZ4_compressBound((int)(chunk_pes * MP2_NREGS * 4)) : 0);
         w->col = mp2_malloc((size_t)chunk_pes * MP2_PMEM_COL);
@@ -1690,19 +1710,15 @@ int pmem_column_kinds(const char *path, uint64_t count[3], uint64_t bytes[3])
     int rc = 0;
     if (ck.flags & MP2_PMEM_F_COLS) {
         const uint32_t units = col_units(ck.bytes);
-        const size_t tab = col_table(units), lim0 = tab + 4 * ((size_t)units + 1);
-        uint8_t *hb = mp2_malloc(lim0);
+        const size_t tab = col_table(units);
+        uint8_t *hb = mp2_malloc(col_sizes_max(units));
         for (uint32_t k = 0; rc == 0 && k < ck.nchunks; k++) {
-            const uint8_t *e = ck.index + (size_t)k * MP2_PMEM2_ENTRY;
-            const uint64_t st = rd64(e + 8);
-            const uint32_t n = chunk_count(&ck, k);
-            const size_t lim = st < lim0 ? (size_t)st : lim0;
-            size_t hd, same;
-            const char *why = NULL;
-            if (src_read(&src, rd64(e), hb, lim) != 0) {
+            size_t st, hd, same;
+            const char *why;
+            if (col_table_read(&src, &ck, k, hb, &st, &hd, &same, &why) != 0) {
                 rc = chunk_unread(path, &ck, k);
-            } else if ((why = cols_parse(&ck, n, hb, lim, (size_t)st, &hd, &same)) != NULL) {
-                rc = chunk_corrupt(path, k, k * ck.cpes, n, why);
+            } else if (why) {
+                rc = chunk_corrupt(path, k, k * ck.cpes, chunk_count(&ck, k), why);
             } else {
                 for (uint32_t v = 0, i = 0; v < units; v++) {
                     count[hb[v]]++;

@@ -133,15 +133,15 @@ typedef struct mp2_pmem_image {
  * of the chunk is stored once; any other is a column: its bytes of each PE, PE-major
  * (n w_u bytes for a chunk of n PEs), one LZ4 block, or stored as they are (a reader of a
  * file puts those straight into place, decoding nothing; the writer stores a column so
- * unless LZ4 takes at most a quarter of its bytes).
- * Zeros and data that every PE shares are then not decoded at all.  A chunk of n PEs,
- * U = ceil(bytes / C') units:
+ * unless LZ4 takes at most a quarter of its bytes).  Zeros and data that every PE shares
+ * are then not decoded at all.  A chunk of n PEs, U = ceil(bytes / C') units:
  *      U bytes, the units' kinds: 0 = the same on every PE, 1 = a column in LZ4, 2 = a column
  *      as it is; zeros to a multiple of 4; a u32 stored size per column (n w_u for kind 2),
  *      in unit order, and with bit 1 one for the registers' block; the kind 0 units' bytes,
  *      w_u each, in unit order; the columns in unit order; with bit 1 the chunk's
- *      registers (64 u32 per PE, PE-major), one LZ4 block.  The chunk's CRC-32 is of the kinds (U bytes), then each unit's bytes
- *      in unit order (w_u, or a column's n w_u), then the registers. */
+ *      registers (64 u32 per PE, PE-major), one LZ4 block.  The chunk's CRC-32 is of the
+ *      kinds (U bytes), then each unit's bytes in unit order (w_u, or a column's n w_u), then
+ *      the registers. */
 enum {
     MP2_PMEM_HEADER = 40,
     MP2_PMEM_F_ZLIB = 1,
