@@ -58,10 +58,8 @@ struct rtr_arb {
     uint32_t *snext;            /* store: per sender, the next one to the same target */
     uint32_t *slist;            /* store: the active senders, ascending */
     uint32_t *mlist;            /* store: the targets with more than one sender */
-    uint32_t *order;            /* store: the senders by destination range, then unit */
+    uint32_t *order;            /* store: the senders by destination range (PE order within one) */
     uint8_t *won;               /* store: per sender, the bytes of its range it wins */
-    uint32_t *ucnt;             /* store: per (unit, destination range), zero between ops */
-    uint32_t ucap;              /* units ucnt has room for */
     uint32_t tepoch;
     /* The plan of the last store (order, won, its ranges, its collisions): a store with the
      * same E-bits, target and address columns as that one (the second of two values sent to
@@ -121,7 +119,6 @@ void rtr_free_scratch(mp2_net *n)
     free(a->mlist);
     free(a->order);
     free(a->won);
-    free(a->ucnt);
     free(a->pdest);
     free(a->paddr);
     free(a->pact);
@@ -945,10 +942,10 @@ static uint32_t *written_bytes(mp2_net *n, uint32_t pe, uint32_t word)
 }
 
 /* A store's writes of destination range i - arb (or the arbitration): the bytes won never
- * overlap, so their order changes nothing; within a range unit by unit of memory (PE order
- * within one), walking each unit's slab in one direction to keep the host's address
- * translation and caches close to the last write (a prefetch of the targets was measured to
- * cost more than it saved).  The high-water mark is one past the highest byte written. */
+ * overlap, so their order changes nothing; within a range in the senders' PE order (their
+ * targets lie all over: sorting them by unit of memory as well, and prefetching the targets,
+ * were measured to cost more than they saved).  The high-water mark is one past the highest
+ * byte written. */
 static void store_item(rtr_job *j, uint32_t i)
 {
     if (j->arb && i == 0) {
@@ -1013,20 +1010,14 @@ static void store_materialise(mp2_pe *pe, const uint32_t *slist, uint32_t ns,
 }
 
 /* A store's plan made afresh and kept (rtr_store): the senders (slist, ascending; arb->pns),
- * sorted by destination range, then unit (order, arb->pseg), the bytes each wins (won), the
+ * sorted by destination range (order, arb->pseg), the bytes each wins (won), the
  * collisions, the lowest and highest address written to; with the columns it was made for. */
-static void store_plan(mp2_net *n, const mp2_pe *pe, unsigned width, uint32_t R, uint32_t shift,
+static void store_plan(mp2_net *n, unsigned width, uint32_t R, uint32_t shift,
                        const uint32_t *dest, const uint32_t *addr, uint32_t imm,
                        const uint8_t *active)
 {
     const uint32_t pes = n->m->pes;
     struct rtr_arb *arb = n->arb;
-    /* ucnt: per unit u and destination range r, at u * R + r */
-    if (arb->ucap < (uint64_t)pe->units * R) {
-        free(arb->ucnt);
-        arb->ucnt = mp2_calloc((size_t)pe->units * R, sizeof *arb->ucnt);
-        arb->ucap = pe->units * R;
-    }
     if (++arb->tepoch == 0) {
         for (uint32_t t = 0; t < pes; t++)
             arb->tgt[t].mark = 0;
@@ -1036,17 +1027,17 @@ static void store_plan(mp2_net *n, const mp2_pe *pe, unsigned width, uint32_t R,
     const uint8_t full = (uint8_t)((1u << width) - 1); /* bit b: byte a + b */
     struct rtr_target *tg = arb->tgt;
     uint32_t *snext = arb->snext, *slist = arb->slist;
-    uint32_t *mlist = arb->mlist, *order = arb->order, *ucnt = arb->ucnt;
+    uint32_t *mlist = arb->mlist, *order = arb->order, rcnt[RTR_RANGES_MAX] = {0};
     uint8_t *won = arb->won;
     uint64_t coll = 0;
     /* One pass over the active PEs: count the senders per target (chaining each target's
-     * senders in PE order) and per unit of memory and destination range. */
+     * senders in PE order) and per destination range. */
     uint32_t ns = 0, nm = 0, amin = UINT32_MAX, amax = 0;
     for (uint32_t p = 0; p < pes; p++) {
         if (!active[p])
             continue;
         const uint32_t t = dest[p], a = addr[p] + imm;
-        ucnt[(size_t)(a >> MP2_UNIT_SHIFT) * R + (t >> shift)]++;
+        rcnt[t >> shift]++;
         amin = a < amin ? a : amin;
         amax = a > amax ? a : amax;
         struct rtr_target *g = &tg[t];
@@ -1117,24 +1108,22 @@ static void store_plan(mp2_net *n, const mp2_pe *pe, unsigned width, uint32_t R,
             coll += w != full;
         }
     }
-    /* The senders by destination range, then unit (PE order within one): a counting sort. */
-    const uint32_t umin = amin >> MP2_UNIT_SHIFT, umax = amax >> MP2_UNIT_SHIFT;
+    /* The senders by destination range, PE order within one (a counting sort). */
     uint32_t pos = 0, *seg = arb->pseg;
     for (uint32_t r = 0; r < R; r++) {
         seg[r] = pos;
-        for (uint32_t u = umin; ns && u <= umax; u++) {
-            const uint32_t c = ucnt[(size_t)u * R + r];
-            ucnt[(size_t)u * R + r] = pos;
-            pos += c;
-        }
+        pos += rcnt[r];
+        rcnt[r] = seg[r];
     }
     seg[R] = pos;
-    for (uint32_t i = 0; i < ns; i++) {
-        const uint32_t p = slist[i], u = (addr[p] + imm) >> MP2_UNIT_SHIFT;
-        order[ucnt[(size_t)u * R + (dest[p] >> shift)]++] = p;
+    if (R == 1) {
+        memcpy(order, slist, (size_t)ns * sizeof *order);
+    } else {
+        for (uint32_t i = 0; i < ns; i++) {
+            const uint32_t p = slist[i];
+            order[rcnt[dest[p] >> shift]++] = p;
+        }
     }
-    if (ns)
-        memset(ucnt + (size_t)umin * R, 0, (size_t)(umax - umin + 1) * R * sizeof *ucnt);
     /* kept for the next store */
     memcpy(arb->pact, active, pes);
     memcpy(arb->pdest, dest, (size_t)pes * sizeof *dest);
@@ -1172,7 +1161,7 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
                  .addr = addr, .val = val, .order = arb->order, .active = active,
                  .won = arb->won, .imm = imm, .seg = arb->pseg};
     if (!plan_holds(arb, width, R, shift, dest, addr, active, pes))
-        store_plan(n, pe, width, R, shift, dest, addr, imm, active);
+        store_plan(n, width, R, shift, dest, addr, imm, active);
     /* The kept plan: its addresses moved by the same distance (both in PE memory, which is
      * under 2^31 bytes: imm - pimm as a signed number; 0 for a plan just made), the order of
      * the senders stays good.  The units written into, materialised (the plan does not depend
