@@ -85,6 +85,21 @@ uint32_t xnet_neighbor(const mp2_machine *m, uint32_t p, mp2_dir dir, uint32_t d
     return ny * m->nxproc + nx;
 }
 
+/* d[i] = s[i] where a[i] is set, for i < len; returns how many are.  Every d[i] is written
+ * (its own value where a[i] is clear), so the loop needs no branch and vectorizes; d and s
+ * do not share memory. */
+static uint32_t move_active(uint32_t *restrict d, const uint32_t *restrict s,
+                            const uint8_t *restrict a, uint32_t len)
+{
+    uint32_t w = 0;
+    for (uint32_t i = 0; i < len; i++) {
+        const uint32_t on = a[i] != 0, keep = on - 1; /* all ones where a[i] is clear */
+        d[i] = (s[i] & ~keep) | (d[i] & keep);
+        w += on;
+    }
+    return w;
+}
+
 uint64_t xnet_get(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint8_t *active,
                   mp2_dir dir, uint32_t dist, int copy, mp2_netstats *st)
 {
@@ -92,21 +107,21 @@ uint64_t xnet_get(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint8_t 
     uint32_t nx = m->nxproc, ny = m->nyproc;
     uint32_t sx = wrap(0, (int64_t)dir_dx[dir] * dist, nx);
     uint32_t words = 0;
-    memcpy(n->tmp, src, (size_t)m->pes * sizeof *src);
+    /* the words are read from a snapshot when dst shares memory with src (one register) */
+    const uintptr_t ds = (uintptr_t)dst, ss = (uintptr_t)src, len = (uintptr_t)m->pes * 4;
+    if (ds < ss + len && ss < ds + len) {
+        memcpy(n->tmp, src, (size_t)m->pes * sizeof *src);
+        src = n->tmp;
+    }
+    /* row y's PE x takes the word of PE (x + sx) mod nx of row yy: x < nx - sx from
+     * sx + x, the rest from the row's start */
     for (uint32_t y = 0; y < ny; y++) {
         uint32_t yy = wrap(y, (int64_t)dir_dy[dir] * dist, ny);
-        const uint32_t *srow = n->tmp + (size_t)yy * nx;
+        const uint32_t *srow = src + (size_t)yy * nx;
         uint32_t *drow = dst + (size_t)y * nx;
         const uint8_t *arow = active + (size_t)y * nx;
-        uint32_t x = 0, xx = sx;
-        for (; x < nx; x++) {
-            if (arow[x]) {
-                drow[x] = srow[xx];
-                words++;
-            }
-            if (++xx == nx)
-                xx = 0;
-        }
+        words += move_active(drow, srow + sx, arow, nx - sx);
+        words += move_active(drow + (nx - sx), srow, arow + (nx - sx), sx);
     }
     uint64_t cycles = xnet_transfer_cycles(m, dist, copy);
     if (st) {
