@@ -60,6 +60,9 @@ struct mp2_engine {
     mp2_task_fn *job;     /* what they run: job(job_arg, t, run_threads) on thread t */
     void *job_arg;
     int counts_valid;     /* ch[].lx.nact are the ranges' active counts now */
+    int enable;           /* a held entry changes the E-bits, and the batch runs on several
+                             threads: each range writes its PEs' E-bits as bytes (pe_active)
+                             when it is done */
     chunk whole;          /* a short run goes over all PEs as one range */
     /* the worker pool (threads - 1 workers; the calling thread is number 0) */
     pthread_t *tid;
@@ -138,6 +141,8 @@ static void run_range(struct mp2_engine *e, chunk *ch, uint32_t p0, uint32_t p1,
     }
     ch->pos = e->n;
     ch->state = CH_DONE;
+    if (e->enable)
+        pe_note_active(pe, p0, p1);
 }
 
 static void run_chunk(struct mp2_engine *e, uint32_t c, uint32_t *act)
@@ -728,6 +733,13 @@ static int run_batch(mp2_sim *s)
     const uint64_t work = (uint64_t)e->n * pe->pes;
     const int whole = e->n < 3 || e->nchunks == 1;
     e->run_threads = !whole && work >= MIN_PARALLEL ? e->threads : 1;
+    int enable = 0;
+    for (uint32_t k = 0; k < e->n; k++)
+        enable |= e->b[k].kind != BENT_FILL && pe_is_enable((mp2_opcode)e->b[k].in->op);
+    /* On several threads each range writes its own PEs' bytes, so that no thread reads the
+     * E-bits of PEs another one runs (the line would have to move back for its next write);
+     * on one thread pe_active makes them when they are read, if ever. */
+    e->enable = enable && e->run_threads > 1;
     for (unsigned t = 0; t < e->run_threads; t++)
         memset(e->act + (size_t)t * e->cap, 0, e->n * sizeof *e->act);
     const chunk *first = e->ch;
@@ -741,7 +753,6 @@ static int run_batch(mp2_sim *s)
     }
     uint32_t kf = e->n, cf = 0, nact = 0;
     uint64_t div0 = 0;
-    int enable = 0;
     for (uint32_t c = 0; c < nch; c++) {
         const chunk *ch = &first[c];
         if (ch->state == CH_FAULT && ch->pos < kf) {
@@ -760,13 +771,14 @@ static int run_batch(mp2_sim *s)
         if (e->b[k].kind == BENT_FILL)
             continue; /* not an instruction */
         sim_account_plural(s, e->b[k].pc, e->b[k].in, e->cyc[k], e->act[k], NULL);
-        enable |= pe_is_enable((mp2_opcode)e->b[k].in->op);
     }
     const uint32_t n = e->n;
     e->n = 0;
     forget_accesses(e);
     if (kg < n) {
         e->counts_valid = 0;
+        if (enable)
+            pe->active_stale = 1; /* a range that stopped has not written its bytes */
         e->flushing = 1;
         s->acu.pc = e->b[kg].pc;
         if (kf == kg)
@@ -782,7 +794,8 @@ static int run_batch(mp2_sim *s)
     else if (enable)
         e->counts_valid = 0;
     pe->nactive = nact;
-    pe->active_stale = 1;
+    if (enable)
+        pe->active_stale = !e->enable; /* or every range wrote its PEs' bytes */
     pe->div_by_zero += div0;
     return 0;
 }

@@ -424,6 +424,14 @@ uint32_t pe_count_active(const mp2_pe *pe, uint32_t p0, uint32_t p1)
     return n;
 }
 
+void pe_note_active(mp2_pe *pe, uint32_t p0, uint32_t p1)
+{
+    const uint32_t *M = pe->mask;
+    uint8_t *A = pe->active;
+    for (uint32_t p = p0; p < p1; p++)
+        A[p] = (uint8_t)(M[p] & 1u);
+}
+
 const uint8_t *pe_active(mp2_pe *pe)
 {
     if (pe->active_stale) {

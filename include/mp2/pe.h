@@ -190,5 +190,8 @@ void pe_load_image(mp2_pe *pe, const uint8_t *data, uint32_t pes, uint32_t bytes
 void pe_update_mask(mp2_pe *pe);
 /* The E-bits as 0/1 bytes, brought up to date. */
 const uint8_t *pe_active(mp2_pe *pe);
+/* The E-bits of PEs [p0, p1) written into pe_active's bytes (a range of the blocked engine,
+ * on the thread that ran it, once it has run a batch that changes them). */
+void pe_note_active(mp2_pe *pe, uint32_t p0, uint32_t p1);
 
 #endif
