@@ -1037,6 +1037,8 @@ static void store_plan(mp2_net *n, unsigned width, uint32_t R, uint32_t shift,
         if (!active[p])
             continue;
         const uint32_t t = dest[p], a = addr[p] + imm;
+        if (p + 16 < pes)
+            __builtin_prefetch(&tg[dest[p + 16]], 1); /* the targets come in no order */
         rcnt[t >> shift]++;
         amin = a < amin ? a : amin;
         amax = a > amax ? a : amax;
