@@ -651,7 +651,7 @@ static int chunk_decode(const psrc *s, const char *path, const chunked *c, uint3
     const size_t mem = (size_t)n * c->bytes;
     if (c->flags & MP2_PMEM_F_COLS) {
         transposed t = {out, c->bytes};
-        const pmem_units tu = {&t, NULL, tr_same, NULL, tr_col, NULL, 1};
+        const pmem_units tu = {&t, NULL, tr_same, NULL, tr_col, NULL, 1, NULL};
         if (cols_chunk(path, c, k, src, st, lo, lo + n, &tu, cs, out + mem) != 0)
             return -1;
         *crc_mem = mp2_crc32_more(0, out, mem);
@@ -931,6 +931,8 @@ static int cols_read(const psrc *s, const char *path, const chunked *c, uint32_t
     free(cs);
     if (rc != 0)
         return rc;
+    if (u->ready)
+        u->ready(u->ctx);
     uint32_t nj = u->threads > 1 ? u->threads : 1;
     nj = nj < MAX_JOBS ? nj : MAX_JOBS;
     nj = nj < k1 - k0 ? nj : k1 - k0;

@@ -9,6 +9,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <png.h>
+#include <pthread.h>
 #include <signal.h>
 #include <stdlib.h>
 #include <string.h>
@@ -138,6 +139,58 @@ void mp2_zsmall(void *p, size_t n, size_t used)
 #else
     (void)p, (void)n, (void)used;
 #endif
+}
+
+typedef struct zpart {
+    uint8_t *p;
+    size_t n;
+} zpart;
+
+static void *zpopulate_part(void *arg)
+{
+#ifdef MADV_POPULATE_WRITE
+    const zpart *z = arg;
+    if (z->n)
+        madvise(z->p, z->n, MADV_POPULATE_WRITE); /* advice only, as in mp2_zalloc */
+#else
+    (void)arg;
+#endif
+    return NULL;
+}
+
+/* Where part i of `parts` of [p, p + n) starts: on a huge-page boundary (p and p + n at the
+ * ends). */
+static uintptr_t zpart_at(uintptr_t p, size_t n, size_t i, size_t parts)
+{
+    if (i == 0 || i == parts)
+        return i ? p + n : p;
+    const uintptr_t at = (p + n / parts * i + HUGE_PAGE - 1) & ~(uintptr_t)(HUGE_PAGE - 1);
+    return at < p + n ? at : p + n;
+}
+
+void mp2_zpopulate(void *p, size_t n, unsigned threads)
+{
+    enum { MAX_PARTS = 16 };
+    size_t parts = threads < MAX_PARTS ? threads : MAX_PARTS;
+    parts = parts < n / HUGE_PAGE ? parts : n / HUGE_PAGE;
+    parts = parts ? parts : 1;
+    /* each part whole huge pages, so that no two threads fault on one page; a part no
+     * thread could be started for is done here */
+    zpart z[MAX_PARTS];
+    pthread_t tid[MAX_PARTS];
+    int started[MAX_PARTS] = {0};
+    for (size_t i = 0; i < parts; i++) {
+        const uintptr_t lo = zpart_at((uintptr_t)p, n, i, parts);
+        z[i].p = (uint8_t *)p + (lo - (uintptr_t)p);
+        z[i].n = zpart_at((uintptr_t)p, n, i + 1, parts) - lo;
+        started[i] = i > 0 && pthread_create(&tid[i], NULL, zpopulate_part, &z[i]) == 0;
+    }
+    for (size_t i = 0; i < parts; i++) {
+        if (started[i])
+            pthread_join(tid[i], NULL);
+        else
+            zpopulate_part(&z[i]);
+    }
 }
 
 void mp2_zfree(void *p, size_t n)

@@ -903,11 +903,13 @@ static void test_chunked_damage(void **state)
 
 /* What trace_load_pmem_units hands on, put back PE-major into buf (PEs from the range's
  * first): how many units came the same on every PE, as columns placed (each in a buffer of
- * its own, copied in after the read) or given, and pieces of other forms. */
+ * its own, copied in after the read) or given, and pieces of other forms; how often it said
+ * the places were reserved (ready), and the reservations and placings made by then. */
 typedef struct unit_rec {
     uint8_t *buf;
     uint32_t bytes;
     unsigned same, cols, sunk, placed, reserved;
+    unsigned ready, reserved_then, placed_then;
     struct { uint32_t p, n, a, w; uint8_t *d; } put[64];
 } unit_rec;
 
@@ -947,6 +949,14 @@ static void rec_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t 
     r->reserved++;
 }
 
+static void rec_ready(void *ctx)
+{
+    unit_rec *r = ctx;
+    r->ready++;
+    r->reserved_then = r->reserved;
+    r->placed_then = r->placed;
+}
+
 static void rec_sink(void *ctx, size_t off, const uint8_t *data, size_t n)
 {
     unit_rec *r = ctx;
@@ -960,7 +970,7 @@ static int rec_read(const mp2_program *p, uint32_t lo, uint32_t hi, unit_rec *r)
     memset(r, 0, sizeof *r);
     r->bytes = p->pmem.bytes;
     r->buf = mp2_calloc((size_t)(hi - lo) * r->bytes, 1);
-    const pmem_units u = {r, rec_sink, rec_same, rec_place, rec_col, rec_reserve, 1};
+    const pmem_units u = {r, rec_sink, rec_same, rec_place, rec_col, rec_reserve, 1, rec_ready};
     int rc = trace_load_pmem_units(p, lo, hi, &u);
     for (unsigned i = 0; i < r->placed; i++) {
         rec_col(r, r->put[i].p, r->put[i].n, r->put[i].a, r->put[i].d, r->put[i].w);
@@ -1097,6 +1107,10 @@ static void test_columns_form(void **state)
             whole += c0 >= lo && (c0 + CC < CP ? c0 + CC : CP) <= hi;
         assert_int_equal(r.reserved, whole);
         assert_int_equal(r.placed, whole);
+        /* said once, after every reservation and before any column is placed */
+        assert_int_equal(r.ready, 1);
+        assert_int_equal(r.reserved_then, whole);
+        assert_int_equal(r.placed_then, 0);
         assert_int_equal(r.sunk, 0);
         free(r.buf);
     }
@@ -1193,7 +1207,7 @@ static void test_columns_form(void **state)
         /* on three threads: the same line */
         char one[sizeof errbuf];
         strcpy(one, errbuf);
-        const pmem_units three = {NULL, NULL, none_same, NULL, none_col, NULL, 3};
+        const pmem_units three = {NULL, NULL, none_same, NULL, none_col, NULL, 3, NULL};
         mp2_capture_errors(errbuf, sizeof errbuf);
         assert_int_equal(trace_load_pmem_units(&p, 0, CP, &three), -1);
         mp2_capture_errors(NULL, 0);

@@ -462,7 +462,7 @@ static void test_image_columns(void **state)
         pe_load_image(&want, img + (size_t)lo * BYTES, PES, BYTES);
         units_ld x = {{0}, 0};
         pe_load_begin(&x.ld, &got, 0, PES, BYTES);
-        const pmem_units units = {&x, ul_sink, ul_same, ul_place, ul_col, ul_reserve, threads};
+        const pmem_units units = {&x, ul_sink, ul_same, ul_place, ul_col, ul_reserve, threads, NULL};
         assert_int_equal(trace_load_pmem_units(&prog, lo, lo + PES, &units), 0);
         assert_true(x.placed > 0);
         for (uint32_t u = 0; u < got.units; u++) {

@@ -46,6 +46,10 @@ void *mp2_zalloc(size_t n);
  * they fit in less than a huge page, the block is kept in small pages (a huge page would back
  * more memory than is used).  Call it before the block is touched. */
 void mp2_zsmall(void *p, size_t n, size_t used);
+/* Back bytes [p, p + n) of a block from mp2_zalloc now, split between up to `threads` host
+ * threads by whole huge pages (advice: where the host cannot, they are backed when first
+ * written, as before). */
+void mp2_zpopulate(void *p, size_t n, unsigned threads);
 void mp2_zfree(void *p, size_t n);
 
 /* Output files written to "<path>.tmp.<pid>" and renamed into place by mp2_out_commit, so a

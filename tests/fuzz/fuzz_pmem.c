@@ -111,7 +111,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         fuzz_units f = {hi - lo, p.pmem.bytes, NULL, (size_t)(hi - lo) * MP2_PMEM_COL};
         f.scratch = malloc(f.cap ? f.cap : 1);
         const pmem_units units = {&f,        sink_none, units_same, units_place,
-                                  units_col, units_reserve, 2};
+                                  units_col, units_reserve, 2, NULL};
         if (f.scratch)
             trace_load_pmem_units(&p, lo, hi, &units);
         free(f.scratch);
