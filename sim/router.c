@@ -716,7 +716,7 @@ static uint64_t route_memo(mp2_net *n, uint32_t changed, mp2_netstats *st)
  * An rldx/rstx operation first checks its requests on the calling thread, one pass that
  * writes every PE's key of the pattern (a store then makes its plan, unless the last store's
  * holds: the senders of each target chained, the collisions settled, the senders sorted by
- * destination range and unit, the units written into materialised).  Then its work is split
+ * destination range, the units written into materialised).  Then its work is split
  * into items the threads claim one at a time (job_task): the arbitration, when the pattern
  * is new, as item 0, and the data movement of R ranges: a load's of the requesting PEs (each
  * item writes only its own PEs' destination register), a store's of the destination PEs
