@@ -59,12 +59,12 @@ $(BIN)/mp2sim-mpi: $(MPI_OBJ) $(LIB)
 	@mkdir -p $(BIN)
 	OMPI_CC=$(CC) $(MPICC) $(CFLAGS) -o $@ $^ $(LDLIBS)
 
-# The PE kernels (sim/pe.c), the router and the X-net: let the vectoriser version loops
-# -O2's "very cheap" model leaves scalar (element-wise integer and IEEE f32 lanes: the
-# results are the same).
+# The PE kernels (sim/pe.c), the router, the X-net and the reductions: let the vectoriser
+# version loops -O2's "very cheap" model leaves scalar (element-wise integer and IEEE f32
+# lanes: the results are the same).
 VEC_FLAG := $(shell $(CC) -Werror -fvect-cost-model=cheap -x c -c /dev/null -o /dev/null \
               2>/dev/null && echo -fvect-cost-model=cheap)
-$(BUILD)/sim/pe.o $(BUILD)/sim/router.o $(BUILD)/sim/xnet.o: CFLAGS += $(VEC_FLAG)
+$(BUILD)/sim/pe.o $(BUILD)/sim/router.o $(BUILD)/sim/xnet.o $(BUILD)/sim/reduce.o: CFLAGS += $(VEC_FLAG)
 
 $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)

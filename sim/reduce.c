@@ -33,16 +33,16 @@ uint32_t red_reduce(mp2_net *n, mp2_opcode op, const uint32_t *v, const uint8_t 
     const mp2_machine *m = n->m;
     uint32_t pes = m->pes;
     uint32_t r = 0;
+    /* the integer folds without branches (an inactive PE's word masked to 0), so that the
+     * compiler vectorizes them */
     switch (op) {
     case OP_gor:
         for (uint32_t p = 0; p < pes; p++)
-            if (active[p])
-                r |= v[p];
+            r |= v[p] & (0u - (active[p] != 0));
         break;
     case OP_radd:
         for (uint32_t p = 0; p < pes; p++)
-            if (active[p])
-                r += v[p];
+            r += v[p] & (0u - (active[p] != 0));
         break;
     case OP_raddf:
         r = net_as_u(tree_sum(n, v, active, pes));
@@ -73,8 +73,7 @@ uint32_t red_reduce(mp2_net *n, mp2_opcode op, const uint32_t *v, const uint8_t 
     }
     case OP_count:
         for (uint32_t p = 0; p < pes; p++)
-            if (active[p] && v[p])
-                r++;
+            r += (active[p] != 0) & (v[p] != 0);
         break;
     case OP_first:
         for (uint32_t p = 0; p < pes; p++)
