@@ -23,6 +23,8 @@
 #               run, "-"), and cold x real: on a virtual machine that hands its free memory
 #               back to the hypervisor (Linux free page reporting), the fresh memory a frame
 #               fills costs more then; on other hosts the same as cpu s
+# Before the table and after it, bin/xcore-bench's line: what a cache line shared by the two
+# host threads costs, i.e. whether the host has put the cores where they share a cache.
 # Public tools only: bash (its time), /usr/bin/time, date, awk, sort.
 set -u
 BIN=${BIN:-bin}
@@ -77,11 +79,16 @@ else
     echo "bench: no data/brain.256x256x109: the MR brain frames are skipped (make data)" >&2
 fi
 traces+=(traces/bench_*.trace traces/bench/*.trace traces/frames/*.trace)
+status=0
 
+# where the host has put the two cores, before the table and after it (it may move them)
+if [ -x "$BIN/xcore-bench" ]; then
+    "$BIN/xcore-bench" || status=1
+    echo
+fi
 printf '%-30s %3s %10s %9s %9s %7s %7s %7s %10s %10s %7s %7s %7s %7s %5s %7s %7s\n' trace thr \
     PE-instr "spec ms" "cal ms" "paper" "cpu s" "wall s" "PEi/cpu-s" "PEi/wall-s" "x sim" \
     "x real" "RSS MB" "decl MB" ratio "cold s" "cold xr"
-status=0
 for tr in "${traces[@]}"; do
     name=$(basename "$tr" .trace)
     pes=$(awk '/^\.machine/ { for (i = 2; i <= NF; i++) if ($i ~ /^pes=/) { sub(/pes=/, "", $i); print $i } exit }' "$tr")
