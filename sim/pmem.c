@@ -7,7 +7,6 @@
 #include <stdlib.h>
 #include <stdint.h>
 #include <string.h>
-#include <pthread.h>
 #include <unistd.h>
 #include <sys/uio.h>
 #include <lz4.h>
@@ -908,7 +907,6 @@ static int cols_plan(const psrc *s, const char *path, const chunked *c, uint32_t
 static int cols_read(const psrc *s, const char *path, const chunked *c, uint32_t lo,
                      uint32_t hi, const pmem_units *u)
 {
-    enum { MAX_JOBS = 16 };
     const uint32_t k0 = lo / c->cpes, k1 = (hi - 1) / c->cpes + 1;
     /* a chunk's head: its kinds, sizes and the units stored once, at most */
     const uint32_t units = col_units(c->bytes);
@@ -934,22 +932,13 @@ static int cols_read(const psrc *s, const char *path, const chunked *c, uint32_t
     if (u->ready)
         u->ready(u->ctx);
     uint32_t nj = u->threads > 1 ? u->threads : 1;
-    nj = nj < MAX_JOBS ? nj : MAX_JOBS;
+    nj = nj < MP2_PARTS_MAX ? nj : MP2_PARTS_MAX;
     nj = nj < k1 - k0 ? nj : k1 - k0;
-    col_job jobs[MAX_JOBS];
-    pthread_t tid[MAX_JOBS];
-    int started[MAX_JOBS] = {0};
-    for (uint32_t t = 0; t < nj; t++) {
+    col_job jobs[MP2_PARTS_MAX];
+    for (uint32_t t = 0; t < nj; t++)
         jobs[t] = (col_job){s, c, u, lo, hi, k0 + (k1 - k0) * t / nj,
                             k0 + (k1 - k0) * (t + 1) / nj, UINT32_MAX, 0, {NULL, 0, 0}};
-        started[t] = t > 0 && pthread_create(&tid[t], NULL, col_job_run, &jobs[t]) == 0;
-    }
-    for (uint32_t t = 0; t < nj; t++) { /* the first run, and any no thread took, here */
-        if (started[t])
-            pthread_join(tid[t], NULL);
-        else
-            col_job_run(&jobs[t]);
-    }
+    mp2_run_parts(col_job_run, jobs, sizeof *jobs, nj);
     for (uint32_t t = 0; t < nj; t++)
         if (jobs[t].bad != UINT32_MAX)
             return jobs[t].unread ? chunk_unread(path, c, jobs[t].bad)

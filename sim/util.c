@@ -170,26 +170,32 @@ static uintptr_t zpart_at(uintptr_t p, size_t n, size_t i, size_t parts)
 
 void mp2_zpopulate(void *p, size_t n, unsigned threads)
 {
-    enum { MAX_PARTS = 16 };
-    size_t parts = threads < MAX_PARTS ? threads : MAX_PARTS;
+    size_t parts = threads < MP2_PARTS_MAX ? threads : MP2_PARTS_MAX;
     parts = parts < n / HUGE_PAGE ? parts : n / HUGE_PAGE;
     parts = parts ? parts : 1;
-    /* each part whole huge pages, so that no two threads fault on one page; a part no
-     * thread could be started for is done here */
-    zpart z[MAX_PARTS];
-    pthread_t tid[MAX_PARTS];
-    int started[MAX_PARTS] = {0};
+    /* each part whole huge pages, so that no two threads fault on one page */
+    zpart z[MP2_PARTS_MAX];
     for (size_t i = 0; i < parts; i++) {
         const uintptr_t lo = zpart_at((uintptr_t)p, n, i, parts);
         z[i].p = (uint8_t *)p + (lo - (uintptr_t)p);
         z[i].n = zpart_at((uintptr_t)p, n, i + 1, parts) - lo;
-        started[i] = i > 0 && pthread_create(&tid[i], NULL, zpopulate_part, &z[i]) == 0;
     }
-    for (size_t i = 0; i < parts; i++) {
+    mp2_run_parts(zpopulate_part, z, sizeof *z, (unsigned)parts);
+}
+
+void mp2_run_parts(void *(*fn)(void *), void *parts, size_t stride, unsigned n)
+{
+    MP2_ASSERT(n <= MP2_PARTS_MAX);
+    pthread_t tid[MP2_PARTS_MAX];
+    int started[MP2_PARTS_MAX] = {0};
+    uint8_t *at = parts;
+    for (unsigned i = 1; i < n; i++)
+        started[i] = pthread_create(&tid[i], NULL, fn, at + i * stride) == 0;
+    for (unsigned i = 0; i < n; i++) { /* the first here, and any no thread took */
         if (started[i])
             pthread_join(tid[i], NULL);
         else
-            zpopulate_part(&z[i]);
+            fn(at + i * stride);
     }
 }
 

@@ -50,6 +50,12 @@ void mp2_zsmall(void *p, size_t n, size_t used);
  * threads by whole huge pages (advice: where the host cannot, they are backed when first
  * written, as before). */
 void mp2_zpopulate(void *p, size_t n, unsigned threads);
+
+/* fn(part) for the n parts of an array, `stride` bytes apart from `parts`: part 0 on this
+ * thread, the others each on a host thread of its own, or here when none could be started;
+ * returns when every part is done.  n <= MP2_PARTS_MAX. */
+enum { MP2_PARTS_MAX = 16 };
+void mp2_run_parts(void *(*fn)(void *), void *parts, size_t stride, unsigned n);
 void mp2_zfree(void *p, size_t n);
 
 /* Output files written to "<path>.tmp.<pid>" and renamed into place by mp2_out_commit, so a
