@@ -219,14 +219,13 @@ void pe_load_begin(pe_loader *ld, mp2_pe *pe, uint32_t lo, uint32_t hi, uint32_t
      * there, the first PE's bytes may stand for it */
     ld->define = lo == 0 && hi == pe->pes;
     ld->slab0 = pe->slabs;
-    ld->threads = 1;
 }
 
-void pe_load_ready(pe_loader *ld)
+void pe_load_ready(pe_loader *ld, unsigned threads)
 {
     const mp2_pe *pe = ld->pe;
     const size_t slab = (size_t)pe->pes * MP2_UNIT;
-    mp2_zpopulate(pe->arena + ld->slab0 * slab, (pe->slabs - ld->slab0) * slab, ld->threads);
+    mp2_zpopulate(pe->arena + ld->slab0 * slab, (pe->slabs - ld->slab0) * slab, threads);
 }
 
 /* Whether n bytes (at most a unit) at x and y are the same: a whole unit compared as a fixed

@@ -929,11 +929,11 @@ static int cols_read(const psrc *s, const char *path, const chunked *c, uint32_t
     free(cs);
     if (rc != 0)
         return rc;
-    if (u->ready)
-        u->ready(u->ctx);
     uint32_t nj = u->threads > 1 ? u->threads : 1;
     nj = nj < MP2_PARTS_MAX ? nj : MP2_PARTS_MAX;
     nj = nj < k1 - k0 ? nj : k1 - k0;
+    if (u->ready)
+        u->ready(u->ctx, nj);
     col_job jobs[MP2_PARTS_MAX];
     for (uint32_t t = 0; t < nj; t++)
         jobs[t] = (col_job){s, c, u, lo, hi, k0 + (k1 - k0) * t / nj,

@@ -111,9 +111,9 @@ static void image_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_
     pe_load_reserve(ctx, p, n, a, w);
 }
 
-static void image_ready(void *ctx)
+static void image_ready(void *ctx, unsigned threads)
 {
-    pe_load_ready(ctx);
+    pe_load_ready(ctx, threads);
 }
 
 int sim_stream_image(mp2_sim *s, unsigned threads)
@@ -123,7 +123,6 @@ int sim_stream_image(mp2_sim *s, unsigned threads)
                p->pmem.bytes <= s->pe.pmem_bytes);
     pe_loader ld;
     pe_load_begin(&ld, &s->pe, 0, s->pe.pes, p->pmem.bytes);
-    ld.threads = threads;
     const pmem_units units = {&ld,       image_sink,    image_same, image_place,
                               image_col, image_reserve, threads, image_ready};
     if (trace_load_pmem_units(p, s->pe.base, s->pe.base + s->pe.pes, &units) != 0)

@@ -949,9 +949,10 @@ static void rec_reserve(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t 
     r->reserved++;
 }
 
-static void rec_ready(void *ctx)
+static void rec_ready(void *ctx, unsigned threads)
 {
     unit_rec *r = ctx;
+    assert_int_equal(threads, 1); /* the threads rec_read asks for */
     r->ready++;
     r->reserved_then = r->reserved;
     r->placed_then = r->placed;
@@ -1048,10 +1049,10 @@ static void test_columns_kind_rule(void **state)
 }
 
 /* The column form: units the same on a chunk's PEs stored once, the rest as columns, in LZ4
- * where LZ4 stores them in a quarter of their bytes or less, else as they are; read whole, by range and unit by unit (columns of
- * whole chunks placed, of cut chunks given); other forms through the units reader go to its
- * sink; damage to the column table, to a column, to a chunk's memory CRC and to the flags is
- * one line. */
+ * where LZ4 stores them in a quarter of their bytes or less, else as they are; read whole,
+ * by range and unit by unit (columns of whole chunks placed, of cut chunks given); other
+ * forms through the units reader go to its sink; damage to the column table, to a column, to
+ * a chunk's memory CRC and to the flags is one line. */
 static void test_columns_form(void **state)
 {
     (void)state;

@@ -163,13 +163,12 @@ typedef struct pe_loader {
     uint32_t lo, hi, bytes;
     int define;            /* the first PE's bytes define the shadow */
     uint32_t slab0;        /* the slabs materialised before the load */
-    unsigned threads;      /* host threads that may fill them (1 unless set) */
 } pe_loader;
 void pe_load_begin(pe_loader *ld, mp2_pe *pe, uint32_t lo, uint32_t hi, uint32_t bytes);
-/* The slabs the load has materialised so far backed now, by ld->threads threads each on
+/* The slabs the load has materialised so far backed now, by `threads` host threads each on
  * its own huge pages (before the threads that fill them start, whose pieces of every slab
  * would otherwise fault on the same pages and wait for each other). */
-void pe_load_ready(pe_loader *ld);
+void pe_load_ready(pe_loader *ld, unsigned threads);
 /* Bytes [off, off + n) of the image (off counted from PE lo's first byte). */
 void pe_load_put(pe_loader *ld, size_t off, const uint8_t *data, size_t n);
 /* An image a unit at a time (trace_load_pmem_units): bytes [a, a + w) of PEs [p, p + n),

@@ -277,8 +277,9 @@ typedef struct pmem_units {
     void (*col)(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *d, uint32_t w);
     void (*reserve)(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t w);
     unsigned threads;
-    /* after the first pass has reserved every column's place (may be NULL) */
-    void (*ready)(void *ctx);
+    /* after the first pass has reserved every column's place, with the threads that will
+     * fill them (may be NULL) */
+    void (*ready)(void *ctx, unsigned threads);
 } pmem_units;
 int trace_load_pmem_units(const mp2_program *p, uint32_t pe_lo, uint32_t pe_hi,
                           const pmem_units *units);
