@@ -81,11 +81,16 @@ fi
 traces+=(traces/bench_*.trace traces/bench/*.trace traces/frames/*.trace)
 status=0
 
-# where the host has put the two cores, before the table and after it (it may move them)
-if [ -x "$BIN/xcore-bench" ]; then
+# where the host has put the two cores (bin/xcore-bench's line), before the table and after
+# it (it may move them meanwhile), a blank line between it and the table
+placement() {
+    [ -x "$BIN/xcore-bench" ] || return 0
+    [ "$1" = after ] && echo
     "$BIN/xcore-bench" || status=1
-    echo
-fi
+    [ "$1" = before ] && echo
+    return 0
+}
+placement before
 printf '%-30s %3s %10s %9s %9s %7s %7s %7s %10s %10s %7s %7s %7s %7s %5s %7s %7s\n' trace thr \
     PE-instr "spec ms" "cal ms" "paper" "cpu s" "wall s" "PEi/cpu-s" "PEi/wall-s" "x sim" \
     "x real" "RSS MB" "decl MB" ratio "cold s" "cold xr"
@@ -154,10 +159,7 @@ for tr in "${traces[@]}"; do
         }'
     done
 done
-if [ -x "$BIN/xcore-bench" ]; then
-    echo
-    "$BIN/xcore-bench" || status=1
-fi
+placement after
 for extra in tools/bench-*.sh; do
     echo
     BIN="$BIN" bash "$extra" || status=1
