@@ -28,12 +28,6 @@
  * Per destination port d, the distinct source ports with pending requests to d, in port
  * order, are entries [dstart[d], dstart[d+1]) with a pending count each; dead entries are
  * skipped through a "next alive entry" forest (path halving). */
-/* A store's senders to one target PE, counted in epoch mark (one place, one cache line). */
-struct rtr_target {
-    uint32_t mark, cnt;         /* the epoch it was counted in; its senders then */
-    uint32_t first, last;       /* its first and last sender (PE order) */
-};
-
 enum { RTR_PATTERNS = 8 };
 enum { RTR_WORDS = 4 }; /* arbitration by ports: up to 64 x RTR_WORDS rounds */
 enum { RTR_RANGES_MAX = 64, RTR_RANGES_PER_THREAD = 8 }; /* a PE-memory operation's ranges */
@@ -54,13 +48,15 @@ struct rtr_arb {
     uint32_t *dlist;            /* destination ports that still have pending requests */
     uint64_t *heap;             /* (source port << 32 | destination port), min first */
     uint32_t *cand;             /* the free destinations of the port being served */
-    struct rtr_target *tgt;     /* store: per target PE, its senders in this operation */
-    uint32_t *snext;            /* store: per sender, the next one to the same target */
+    uint32_t *tcnt;             /* store: per target PE, its senders (all 0 between plans) */
+    uint32_t *tstart;           /* store: per target PE, where its senders are in byt */
+    uint32_t *byt;              /* store: the senders by target, PE order within one */
     uint32_t *slist;            /* store: the active senders, ascending */
     uint32_t *mlist;            /* store: the targets with more than one sender */
     uint32_t *order;            /* store: the senders by destination range (PE order within one) */
-    uint8_t *won;               /* store: per sender, the bytes of its range it wins */
-    uint32_t tepoch;
+    uint8_t *won;               /* store: per sender, the bytes of its range it wins (bit b:
+                                   byte b): 0xf, but for the nw senders in wlist */
+    uint32_t *wlist, nw;
     /* The plan of the last store (order, won, its ranges, its collisions): a store with the
      * same E-bits, target and address columns as that one (the second of two values sent to
      * the same places, at another offset) has the same plan, as what a sender wins depends
@@ -113,12 +109,14 @@ void rtr_free_scratch(mp2_net *n)
     free(a->dlist);
     free(a->heap);
     free(a->cand);
-    free(a->tgt);
-    free(a->snext);
+    free(a->tcnt);
+    free(a->tstart);
+    free(a->byt);
     free(a->slist);
     free(a->mlist);
     free(a->order);
     free(a->won);
+    free(a->wlist);
     free(a->pdest);
     free(a->paddr);
     free(a->pact);
@@ -151,12 +149,15 @@ static struct rtr_arb *arb_get(mp2_net *n, uint32_t nports)
     a->dlist = mp2_calloc(nports, sizeof *a->dlist);
     a->heap = mp2_calloc(nports, sizeof *a->heap);
     a->cand = mp2_calloc(nports, sizeof *a->cand);
-    a->tgt = mp2_calloc(pes, sizeof *a->tgt);
-    a->snext = mp2_calloc(pes, sizeof *a->snext);
+    a->tcnt = mp2_calloc(pes, sizeof *a->tcnt);
+    a->tstart = mp2_calloc(pes, sizeof *a->tstart);
+    a->byt = mp2_calloc(pes, sizeof *a->byt);
     a->slist = mp2_calloc(pes, sizeof *a->slist);
     a->mlist = mp2_calloc(pes, sizeof *a->mlist);
     a->order = mp2_calloc(pes, sizeof *a->order);
-    a->won = mp2_calloc(pes, sizeof *a->won);
+    a->won = mp2_malloc(pes);
+    memset(a->won, 0xf, pes);
+    a->wlist = mp2_calloc(pes, sizeof *a->wlist);
     a->pdest = mp2_calloc(pes, sizeof *a->pdest);
     a->paddr = mp2_calloc(pes, sizeof *a->paddr);
     a->pact = mp2_calloc(pes, sizeof *a->pact);
@@ -715,7 +716,7 @@ static uint64_t route_memo(mp2_net *n, uint32_t changed, mp2_netstats *st)
 /* ---- PE-memory operations on the host threads (net_set_workers) ----
  * An rldx/rstx operation first checks its requests on the calling thread, one pass that
  * writes every PE's key of the pattern (a store then makes its plan, unless the last store's
- * holds: the senders of each target chained, the collisions settled, the senders sorted by
+ * holds: the senders of each target gathered, the collisions settled, the senders sorted by
  * destination range, the units written into materialised).  Then its work is split
  * into items the threads claim one at a time (job_task): the arbitration, when the pattern
  * is new, as item 0, and the data movement of R ranges: a load's of the requesting PEs (each
@@ -959,7 +960,7 @@ static void store_item(rtr_job *j, uint32_t i)
     const uint32_t *order = j->order, *dest = j->tgt, *addr = j->addr, *val = j->val;
     uint32_t *hw = pe->hw;
     for (uint32_t k = j->seg[r]; k < end; k++) {
-        const uint32_t p = order[k], t = dest[p], a = addr[p] + imm, w = j->won[p];
+        const uint32_t p = order[k], t = dest[p], a = addr[p] + imm, w = j->won[p] & full;
         if (w == full && width == 4 && !pe_straddles(a, 4)) {
             memcpy(pe_byte(pe, t, a), &val[p], 4);
             if (hw[t] < a + 4)
@@ -1018,43 +1019,39 @@ static void store_plan(mp2_net *n, unsigned width, uint32_t R, uint32_t shift,
 {
     const uint32_t pes = n->m->pes;
     struct rtr_arb *arb = n->arb;
-    if (++arb->tepoch == 0) {
-        for (uint32_t t = 0; t < pes; t++)
-            arb->tgt[t].mark = 0;
-        arb->tepoch = 1;
-    }
-    const uint32_t ep = arb->tepoch;
     const uint8_t full = (uint8_t)((1u << width) - 1); /* bit b: byte a + b */
-    struct rtr_target *tg = arb->tgt;
-    uint32_t *snext = arb->snext, *slist = arb->slist;
+    uint32_t *cnt = arb->tcnt, *start = arb->tstart, *byt = arb->byt, *slist = arb->slist;
     uint32_t *mlist = arb->mlist, *order = arb->order, rcnt[RTR_RANGES_MAX] = {0};
     uint8_t *won = arb->won;
     uint64_t coll = 0;
-    /* One pass over the active PEs: count the senders per target (chaining each target's
-     * senders in PE order) and per destination range. */
-    uint32_t ns = 0, nm = 0, amin = UINT32_MAX, amax = 0;
+    for (uint32_t i = 0; i < arb->nw; i++) /* the last plan's: every byte again */
+        won[arb->wlist[i]] = 0xf;
+    /* One pass over the active PEs: the senders per target and per destination range. */
+    uint32_t ns = 0, amin = UINT32_MAX, amax = 0;
     for (uint32_t p = 0; p < pes; p++) {
         if (!active[p])
             continue;
         const uint32_t t = dest[p], a = addr[p] + imm;
-        if (p + 16 < pes)
-            __builtin_prefetch(&tg[dest[p + 16]], 1); /* the targets come in no order */
+        cnt[t]++;
         rcnt[t >> shift]++;
         amin = a < amin ? a : amin;
         amax = a > amax ? a : amax;
-        struct rtr_target *g = &tg[t];
-        if (g->mark != ep) {
-            g->mark = ep;
-            g->cnt = 1;
-            g->first = p;
-        } else {
-            if (++g->cnt == 2)
-                mlist[nm++] = t;
-            snext[g->last] = p;
-        }
-        g->last = p;
-        won[p] = full;
         slist[ns++] = p;
+    }
+    /* Each target's senders together in byt, in PE order (a counting sort: the groups are
+     * then read in order, where a chain of them was followed sender by sender), and the
+     * targets with several.  A lone sender wins every byte: won stays 0xf for it. */
+    uint32_t pos = 0, nm = 0;
+    for (uint32_t t = 0; t < pes; t++) {
+        const uint32_t c = cnt[t];
+        start[t] = pos;
+        pos += c;
+        mlist[nm] = t;
+        nm += c >= 2;
+    }
+    for (uint32_t i = 0; i < ns; i++) {
+        const uint32_t p = slist[i];
+        byt[start[dest[p]]++] = p; /* then one past the target's last */
     }
     /* The bytes each sender of a target with several wins.  Per byte, the lowest-numbered
      * sender wins; a sender that loses any byte to a lower one, at the same address or an
@@ -1076,11 +1073,12 @@ static void store_plan(mp2_net *n, unsigned width, uint32_t R, uint32_t shift,
         keep_up[d] = d < width ? (1u << d) - 1 : ~0u;
         keep_down[d] = d >= 1 && d < width ? ~((1u << (width - d)) - 1) : ~0u;
     }
+    uint32_t nw = 0;
     for (uint32_t g = 0; g < nm; g++) {
-        const uint32_t t = mlist[g], k = tg[t].cnt;
+        const uint32_t t = mlist[g], k = cnt[t], *grp = byt + start[t] - k;
         uint32_t seen[32]; /* the addresses of the group's senders so far */
-        for (uint32_t i = 0, q = tg[t].first; i < k; i++, q = snext[q]) {
-            const uint32_t a = addr[q] + imm;
+        for (uint32_t i = 0; i < k; i++) {
+            const uint32_t q = grp[i], a = addr[q] + imm;
             unsigned w = full;
             if (k <= 32) {
                 /* whether an earlier range [b, b + width) overlaps (|b - a| < width): the
@@ -1106,12 +1104,18 @@ static void store_plan(mp2_net *n, unsigned width, uint32_t R, uint32_t shift,
                     c += span;
                 }
             }
-            won[q] = (uint8_t)w;
-            coll += w != full;
+            if (w != full) {
+                won[q] = (uint8_t)w;
+                arb->wlist[nw++] = q;
+                coll++;
+            }
         }
     }
+    arb->nw = nw;
+    memset(cnt, 0, (size_t)pes * sizeof *cnt);
     /* The senders by destination range, PE order within one (a counting sort). */
-    uint32_t pos = 0, *seg = arb->pseg;
+    uint32_t *seg = arb->pseg;
+    pos = 0;
     for (uint32_t r = 0; r < R; r++) {
         seg[r] = pos;
         pos += rcnt[r];
