@@ -13,6 +13,7 @@
 
 #include "mp2/isa.h"
 #include "mp2/trace.h"
+#include "testutil.h"
 #include "mp2/util.h"
 
 static void test_names_unique(void **state)
@@ -97,7 +98,7 @@ static void test_encode_decode_round_trip(void **state)
             assert_int_equal(isa_check(&in), 0);
             uint64_t w = isa_encode(&in);
             assert_int_equal(isa_decode(w, &out), 0);
-            assert_memory_equal(&in, &out, sizeof in);
+            assert_insn_equal(&in, &out);
         }
     /* Invalid words are rejected: opcode past the table, slot out of range, stray fields. */
     mp2_insn bad;
@@ -140,7 +141,7 @@ static void test_disasm_assemble_round_trip(void **state)
             mp2_program q;
             assert_int_equal(trace_parse(&q, "rt.trace", text, strlen(text)), 0);
             assert_int_equal(q.n, 1);
-            assert_memory_equal(&q.code[0], &in, sizeof in);
+            assert_insn_equal(&q.code[0], &in);
             trace_free(&q);
             trace_free(&p);
         }

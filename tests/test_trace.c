@@ -49,7 +49,7 @@ static void assert_same_program(const mp2_program *a, const mp2_program *b)
     assert_int_equal(a->version, b->version);
     assert_int_equal(a->n, b->n);
     for (size_t i = 0; i < a->n; i++) {
-        assert_memory_equal(&a->code[i], &b->code[i], sizeof a->code[i]);
+        assert_insn_equal(&a->code[i], &b->code[i]);
         if (a->comment[i] || b->comment[i]) {
             assert_non_null(a->comment[i]);
             assert_non_null(b->comment[i]);

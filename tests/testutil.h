@@ -8,7 +8,18 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "mp2/isa.h"
 #include "mp2/machine.h"
+
+/* Two instructions the same, field by field: the bytes between a struct's fields are not
+ * part of its value (a build with other instrumentation leaves them otherwise). */
+#define assert_insn_equal(x, y)                                                                \
+    do {                                                                                       \
+        const mp2_insn *x_ = (x), *y_ = (y);                                                   \
+        assert_int_equal(x_->op, y_->op);                                                      \
+        assert_memory_equal(x_->a, y_->a, sizeof x_->a);                                       \
+        assert_int_equal(x_->imm, y_->imm);                                                    \
+    } while (0)
 
 /* An MP-2-like machine of nx x ny PEs, 4x4 clusters, with simple round-number costs. */
 static inline void test_machine(mp2_machine *m, uint32_t nx, uint32_t ny)
