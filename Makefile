@@ -47,7 +47,7 @@ MPI_PROG := $(if $(shell command -v $(MPICC) 2>/dev/null),$(BIN)/mp2sim-mpi)
 MPI_SRC  := sim/mpi_main.c sim/mpi_net.c
 MPI_OBJ  := $(MPI_SRC:%.c=$(BUILD)/mpi/%.o)
 
-.PHONY: all test asan clean run traces bench whatif paper data fuzz fuzz-build isadoc mpi explain
+.PHONY: all test asan tsan clean run traces bench whatif paper data fuzz fuzz-build isadoc mpi explain
 all: $(PROGS) $(MPI_PROG) $(BIN)/xcore-bench
 mpi: $(BIN)/mp2sim-mpi
 
@@ -119,6 +119,12 @@ asan:
 	        SAN="-fsanitize=address,undefined -fno-sanitize-recover=undefined" \
 	        FUZZ_TEST_SECONDS=0 test
 
+# The tests under ThreadSanitizer (the blocked engine's and the networks' host threads),
+# with one copy of each lane kernel (MP2_NO_CLONES: see sim/pe.c).
+tsan:
+	$(MAKE) BUILD=build-tsan BIN=build-tsan/bin OPT="-O1 -g -DMP2_NO_CLONES" \
+	        SAN="-fsanitize=thread" FUZZ_TEST_SECONDS=0 test
+
 # The main job: the simulator on every trace in traces/ (or TRACE=...), one table; the frame
 # traces are generated first if they are absent (built-in phantom, no data needed).
 run: all
@@ -183,6 +189,6 @@ isadoc: $(BIN)/tinspect
 	bash tools/isadoc.sh $(BIN)
 
 clean:
-	rm -rf build build-asan build-fuzz bin
+	rm -rf build build-asan build-tsan build-fuzz bin
 
 -include $(shell find $(BUILD) -name '*.d' 2>/dev/null)

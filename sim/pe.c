@@ -34,9 +34,10 @@ enum { CHUNK = 64 };
  * chosen at load time; the lanes are the same integer and IEEE f32 operations every way
  * (no FMA, no contraction in ISO C; conversions defined for every input), so the results
  * are too.  Every element-wise kernel is inlined into pe_kernel so that every copy holds
- * it. */
+ * it.  MP2_NO_CLONES (make tsan) keeps one copy: the loader runs the clones' resolvers
+ * before ThreadSanitizer's runtime is ready. */
 #if defined(__x86_64__) && defined(__GNUC__) && defined(__has_attribute)
-#if __has_attribute(target_clones)
+#if __has_attribute(target_clones) && !defined(MP2_NO_CLONES)
 #define LANE_CLONES __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
 #endif
 #endif

@@ -559,7 +559,7 @@ static int is_pow2(uint32_t x)
  * in PE memory.  Returns whether some active request is bad (the caller looks for the first
  * one); *words: the active requests, *diff: the key bits that changed. */
 #if defined(__x86_64__) && defined(__GNUC__) && defined(__has_attribute)
-#if __has_attribute(target_clones)
+#if __has_attribute(target_clones) && !defined(MP2_NO_CLONES) /* as in sim/pe.c */
 __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
 #endif
 #endif
@@ -646,7 +646,7 @@ static int memo_stale(const mp2_net *n, uint32_t changed)
 /* A hash of a pattern (a look-up key only: a match is checked word for word); a 32 x 32-bit
  * product a lane, which AVX2 and AVX-512 do four and eight at a time. */
 #if defined(__x86_64__) && defined(__GNUC__) && defined(__has_attribute)
-#if __has_attribute(target_clones)
+#if __has_attribute(target_clones) && !defined(MP2_NO_CLONES) /* as in sim/pe.c */
 __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
 #endif
 #endif
