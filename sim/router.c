@@ -1023,7 +1023,6 @@ static void store_plan(mp2_net *n, unsigned width, uint32_t R, uint32_t shift,
     uint32_t *cnt = arb->tcnt, *start = arb->tstart, *byt = arb->byt, *slist = arb->slist;
     uint32_t *mlist = arb->mlist, *order = arb->order, rcnt[RTR_RANGES_MAX] = {0};
     uint8_t *won = arb->won;
-    uint64_t coll = 0;
     for (uint32_t i = 0; i < arb->nw; i++) /* the last plan's: every byte again */
         won[arb->wlist[i]] = 0xf;
     /* One pass over the active PEs: the senders per target and per destination range. */
@@ -1106,8 +1105,7 @@ static void store_plan(mp2_net *n, unsigned width, uint32_t R, uint32_t shift,
             }
             if (w != full) {
                 won[q] = (uint8_t)w;
-                arb->wlist[nw++] = q;
-                coll++;
+                arb->wlist[nw++] = q; /* a collision */
             }
         }
     }
@@ -1142,7 +1140,7 @@ static void store_plan(mp2_net *n, unsigned width, uint32_t R, uint32_t shift,
     arb->pns = ns;
     arb->pamin = amin;
     arb->pamax = amax;
-    arb->pcoll = coll;
+    arb->pcoll = nw; /* a sender that lost a byte to a lower one */
 }
 
 int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
