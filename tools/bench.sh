@@ -12,7 +12,8 @@
 #   PE-instr    plural instructions x PEs
 #   spec/cal ms simulated time on the spec machine and the calibrated one (sim/configs/*-cal.cfg)
 #   paper ms    the real MP-2's measured time (the paper's Tables 3 and 5) where it has one
-#   cpu/wall s  host CPU (user + system) and wall seconds of the whole mp2sim process
+#   cpu/wall s  host CPU (user + system) and wall seconds of the whole mp2sim process (timed
+#               on its own: peak RSS comes from one more run under /usr/bin/time)
 #   PEi/cpu-s   PE-instructions per host CPU second; PEi/wall-s per wall second
 #   x sim       slowdown: host CPU seconds / simulated seconds (spec)
 #   x real      host CPU seconds / the real machine's seconds
@@ -115,23 +116,31 @@ for tr in "${traces[@]}"; do
         : >"$T/times"
         ok=1
         for ((r = 0; r < RUNS; r++)); do
-            # CPU and wall seconds from bash's time (to the millisecond), peak RSS from
-            # /usr/bin/time (whose own times are to the centisecond)
-            if ! { time /usr/bin/time -f '%M' -o "$T/rss" "$BIN/mp2sim" "$tr" --quiet \
-                --stats "$T/s.json" "${args[@]}" 2>"$T/err"; } 2>"$T/time"; then
+            # CPU and wall seconds of mp2sim alone, from bash's time (to the millisecond)
+            if ! { time "$BIN/mp2sim" "$tr" --quiet --stats "$T/s.json" "${args[@]}" \
+                2>"$T/err"; } 2>"$T/time"; then
                 echo "bench: $tr failed: $(head -1 "$T/err")" >&2
                 ok=0
                 break
             fi
-            echo "$(cat "$T/time") $(tail -1 "$T/rss")" >>"$T/times"
+            cat "$T/time" >>"$T/times"
         done
+        # peak RSS from one more run under /usr/bin/time, not timed: bash's time of it would
+        # count /usr/bin/time's own start too (3-4 ms of CPU here, 5 % of a 128³ wto frame),
+        # and /usr/bin/time's own times are to the centisecond
+        if [ $ok = 1 ] && ! /usr/bin/time -f '%M' -o "$T/rss" "$BIN/mp2sim" "$tr" --quiet \
+            --stats "$T/r.json" "${args[@]}" 2>"$T/err"; then
+            echo "bench: $tr failed: $(head -1 "$T/err")" >&2
+            ok=0
+        fi
         if [ $ok = 0 ]; then
             status=1
             continue
         fi
+        rss=$(tail -1 "$T/rss")
         # the run of median CPU seconds (the lower middle one of an even count)
-        read -r u s w rss < <(awk '{ print $1 + $2, $0 }' "$T/times" | sort -n -k1,1 |
-            awk -v n="$RUNS" 'NR == int((n + 1) / 2) { print $2, $3, $4, $5 }')
+        read -r u s w < <(awk '{ print $1 + $2, $0 }' "$T/times" | sort -n -k1,1 |
+            awk -v n="$RUNS" 'NR == int((n + 1) / 2) { print $2, $3, $4 }')
         cold=-
         if [ $first = 1 ] && [ "$(paper "$name")" != - ] && [ "$COLD_IDLE" != 0 ]; then
             sleep "$COLD_IDLE"
