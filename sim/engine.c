@@ -41,6 +41,7 @@ typedef struct chunk {
     uint32_t pos;         /* next instruction */
     int state;
     int fresh;            /* active count not taken yet */
+    uint32_t orv;         /* done, under eng_flush_or: the OR of its active PEs' or_reg */
     mp2_lane lx;
 } chunk;
 
@@ -79,6 +80,10 @@ struct mp2_engine {
     unsigned sleepers;
     int quit;
     int flushing;
+    int or_reg;           /* eng_flush_or's register while it runs the batch, else -1 */
+    int or_ok;            /* the last batch ran under it, every range: or_val its result */
+    unsigned or_done;
+    uint32_t or_val;
     /* Uniform registers: per register U_NONE, or the same value uval on every PE with its
      * column written (U_VALID) or not yet (U_LAZY: a BENT_FILL writes it when a consumer
      * that reads the column comes, and at every eng_flush).  full: bit L set when the E-bits
@@ -143,6 +148,8 @@ static void run_range(struct mp2_engine *e, chunk *ch, uint32_t p0, uint32_t p1,
     ch->state = CH_DONE;
     if (e->enable)
         pe_note_active(pe, p0, p1);
+    if (e->or_reg >= 0)
+        ch->orv = pe_or_active(pe, (unsigned)e->or_reg, p0, p1);
 }
 
 static void run_chunk(struct mp2_engine *e, uint32_t c, uint32_t *act)
@@ -359,6 +366,7 @@ struct mp2_engine *eng_new(mp2_sim *s)
     for (unsigned r = 0; r < MP2_NREGS; r++)
         e->ust[r] = U_VALID; /* registers start zero on every PE */
     e->full[0] = 1;      /* and every PE enabled */
+    e->or_reg = -1;
     return e;
 }
 
@@ -717,11 +725,39 @@ int eng_flush(mp2_sim *s)
     struct mp2_engine *e = s->eng;
     if (!e || e->flushing)
         return 0;
+    e->or_ok = 0;
     /* whatever reads the array next sees every register's column */
     for (unsigned r = 0; r < MP2_NREGS; r++)
         if (need(s, r) != 0)
             return -1;
     return run_batch(s);
+}
+
+int eng_flush_or(mp2_sim *s, unsigned r)
+{
+    struct mp2_engine *e = s->eng;
+    if (!e || e->flushing)
+        return 0;
+    e->or_ok = 0;
+    for (unsigned k = 0; k < MP2_NREGS; k++)
+        if (need(s, k) != 0)
+            return -1;
+    if (e->n == 0)
+        return 0; /* nothing held: the column is read as it is */
+    e->or_reg = (int)r;
+    const int rc = run_batch(s);
+    e->or_reg = -1;
+    return rc;
+}
+
+int eng_or_result(mp2_sim *s, unsigned r, uint32_t *v)
+{
+    struct mp2_engine *e = s->eng;
+    if (!e || !e->or_ok || e->or_done != r)
+        return 0;
+    e->or_ok = 0;
+    *v = e->or_val;
+    return 1;
 }
 
 static int run_batch(mp2_sim *s)
@@ -796,6 +832,14 @@ static int run_batch(mp2_sim *s)
     pe->nactive = nact;
     if (enable)
         pe->active_stale = !e->enable; /* or every range wrote its PEs' bytes */
+    if (e->or_reg >= 0) {
+        uint32_t x = 0;
+        for (uint32_t c = 0; c < nch; c++)
+            x |= first[c].orv;
+        e->or_val = x;
+        e->or_done = (unsigned)e->or_reg;
+        e->or_ok = 1;
+    }
     pe->div_by_zero += div0;
     return 0;
 }

@@ -17,6 +17,14 @@ int eng_add(mp2_sim *s, const mp2_bent *b, uint64_t cycles);
 void eng_untrack(mp2_sim *s, const mp2_insn *in);
 /* The E-bits changed outside the engine (its per-range active counts are stale). */
 void eng_mask_changed(mp2_sim *s);
+/* eng_flush before a global OR of register r: each range also ORs r over its active PEs
+ * once it has run, on the thread that ran it (whose cache holds the column), and
+ * eng_or_result gives the OR of those.  Otherwise the same as eng_flush. */
+int eng_flush_or(mp2_sim *s, unsigned r);
+/* 1 and *v the OR of register r over the active PEs when the last flush was
+ * eng_flush_or(s, r) and ran every range (nothing has run since); else 0: the caller
+ * reduces the column itself.  Once per flush. */
+int eng_or_result(mp2_sim *s, unsigned r, uint32_t *v);
 /* 1 while eng_flush reports a fault (sim_fault must not flush again). */
 int eng_flushing(const mp2_sim *s);
 

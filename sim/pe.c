@@ -22,6 +22,7 @@
 
 #include "mp2/sim.h"
 #include "mp2/util.h"
+#include "engine.h"
 
 #if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
 #error "PE memory access assumes a little-endian host"
@@ -431,6 +432,15 @@ uint32_t pe_count_active(const mp2_pe *pe, uint32_t p0, uint32_t p1)
     for (uint32_t p = p0; p < p1; p++)
         n += pe->mask[p] & 1u;
     return n;
+}
+
+uint32_t pe_or_active(const mp2_pe *pe, unsigned r, uint32_t p0, uint32_t p1)
+{
+    const uint32_t *M = pe->mask, *v = pe->reg + (size_t)r * pe->pes;
+    uint32_t x = 0;
+    for (uint32_t p = p0; p < p1; p++)
+        x |= v[p] & (0u - (M[p] & 1u));
+    return x;
 }
 
 void pe_note_active(mp2_pe *pe, uint32_t p0, uint32_t p1)
@@ -1584,7 +1594,23 @@ int pe_op_rldx32(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
         *cycles += c;                                                                         \
         return 0;                                                                             \
     }
-REDUCE(gor)
+/* The global OR: the ranges of the blocked engine worked it out as they finished (see
+ * eng_flush_or), or the reduction network's fold over the column. */
+int pe_op_gor(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
+{
+    uint32_t v;
+    if (eng_or_result(s, in->a[1], &v)) {
+        s->acu.s[in->a[0]] = v;
+        *cycles += red_charge(s->net, &s->st.net);
+        return 0;
+    }
+    uint64_t c = 0;
+    s->acu.s[in->a[0]] = red_reduce(s->net, OP_gor, pe_col(&s->pe, in->a[1]),
+                                    pe_active(&s->pe), &c, &s->st.net);
+    *cycles += c;
+    return 0;
+}
+
 REDUCE(radd)
 REDUCE(raddf)
 REDUCE(rmax)

@@ -85,12 +85,18 @@ uint32_t red_reduce(mp2_net *n, mp2_opcode op, const uint32_t *v, const uint8_t 
     default:
         MP2_ASSERT(!"red_reduce: not a reduction opcode");
     }
+    *cycles = red_charge(n, st);
+    return r;
+}
+
+uint64_t red_charge(mp2_net *n, mp2_netstats *st)
+{
+    const mp2_machine *m = n->m;
     uint64_t c = m->cost[CLASS_REDUCE] + m->reduce_setup +
-                 (uint64_t)m->reduce_step * net_log2_ceil(pes);
+                 (uint64_t)m->reduce_step * net_log2_ceil(m->pes);
     if (st)
         st->reduce_cycles += c;
-    *cycles = c;
-    return r;
+    return c;
 }
 
 uint64_t red_scanadd(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint8_t *active,

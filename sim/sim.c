@@ -596,7 +596,9 @@ static int acu_step(mp2_sim *s, uint64_t t)
                 eng_mask_changed(s);
         }
     } else {
-        if (eng_flush(s) != 0) /* a network instruction: a synchronisation point */
+        /* a network instruction: a synchronisation point (a global OR's fold done by the
+         * ranges as they finish, each on its own thread) */
+        if ((in->op == OP_gor && !s->par ? eng_flush_or(s, in->a[1]) : eng_flush(s)) != 0)
             return -1;
         active = machine_active(s);
         mp2_netstats before;

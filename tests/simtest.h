@@ -79,6 +79,23 @@ static inline int simtest_text(simtest *t, const mp2_machine *m, const char *tex
     return t->rc;
 }
 
+/* Run text on machine m in mode k (0 the plain interpreter, 1 the blocked engine on one
+ * thread, 2 on two threads with 64-PE ranges); the run must halt. */
+static inline void simtest_mode(simtest *t, const mp2_machine *m, const char *text, int k)
+{
+    memset(t, 0, sizeof *t);
+    t->m = *m;
+    if (trace_parse(&t->p, "test.trace", text, strlen(text)) != 0)
+        fail_msg("cannot parse test program");
+    if (sim_init(&t->s, &t->m, &t->p, NULL, 0) != 0)
+        fail_msg("sim_init failed");
+    mp2_engine_opts eo = {k == 0, k == 2 ? 2u : 1u, k == 2 ? 64u : 0u};
+    sim_set_engine(&t->s, &eo);
+    t->rc = sim_run(&t->s);
+    if (t->rc != 0)
+        fail_msg("mode %d: run failed: %s", k, t->s.fault);
+}
+
 static inline void core_machine(mp2_machine *m)
 {
     if (machine_load(m, CORE_CFG) != 0)

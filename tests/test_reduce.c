@@ -1,5 +1,7 @@
 /* test_reduce.c — the reduction network: every reduction over full, masked and empty active
- * sets with exact results, the deterministic f32 summation order, scans, and tree latency. */
+ * sets with exact results, the deterministic f32 summation order, scans, and tree latency;
+ * the global OR the blocked engine's ranges work out as they finish, against the plain
+ * interpreter's. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -11,6 +13,7 @@
 
 #include "mp2/net.h"
 #include "mp2/util.h"
+#include "simtest.h"
 #include "testutil.h"
 
 static uint32_t fbits(float f)
@@ -184,6 +187,56 @@ static void test_f32_minmax_nan(void **state)
     net_free(r.n);
 }
 
+/* Global ORs after held instructions (the ranges fold them: sim/engine.c eng_flush_or), under
+ * every E-bit set, a few, the complement of some, none, after an X-net shift that followed
+ * another OR (nothing held: the column is folded as it is, not the last OR's value) and over
+ * a uniform register: PE p holds 1 << (p % 32),
+ * so an inactive PE's bit would show.  The same values and cycles on the plain interpreter,
+ * the engine on one thread and on two with 64-PE ranges (core-1k.cfg: 1024 PEs). */
+static void test_gor_in_ranges(void **state)
+{
+    (void)state;
+    mp2_machine m;
+    core_machine(&m);
+    const char *text = ".mp2trace 1\n"
+                       "    iproc r0\n"
+                       "    andi r1, r0, 31\n"
+                       "    li r2, 1\n"
+                       "    shl r3, r2, r1\n"  /* 1 << (p % 32) */
+                       "    gor s1, r3\n"      /* every PE */
+                       "    lti r4, r0, 3\n"
+                       "    if r4\n"
+                       "    gor s2, r3\n"      /* PEs 0..2 */
+                       "    endif\n"
+                       "    lti r5, r0, 1000\n"
+                       "    if r5\n"
+                       "    else\n"
+                       "    gor s3, r3\n"      /* PEs 1000..1023: bits 8..31 */
+                       "    xget r3, r3, e, 1\n" /* from the east: bits 9..31 and 0 */
+                       "    gor s4, r3\n"      /* nothing held since the last OR */
+                       "    endif\n"
+                       "    lti r6, r0, 0\n"
+                       "    if r6\n"
+                       "    gor s5, r3\n"      /* no PE */
+                       "    endif\n"
+                       "    li r7, 0x50\n"
+                       "    gor s6, r7\n"      /* one value on every PE */
+                       "    halt\n";
+    const uint32_t want[7] = {0, 0xffffffffu, 7, 0xffffff00u, 0xfffffe01u, 0, 0x50};
+    uint64_t cycles = 0;
+    for (int k = 0; k < 3; k++) {
+        simtest t;
+        simtest_mode(&t, &m, text, k);
+        for (unsigned r = 1; r <= 6; r++)
+            if (t.s.acu.s[r] != want[r])
+                fail_msg("mode %d: s%u = 0x%x, want 0x%x", k, r, t.s.acu.s[r], want[r]);
+        if (k == 0)
+            cycles = t.s.st.cycles;
+        assert_int_equal(t.s.st.cycles, cycles);
+        simtest_free(&t);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -193,6 +246,7 @@ int main(void)
         cmocka_unit_test(test_f32_sum_order),
         cmocka_unit_test(test_scanadd),
         cmocka_unit_test(test_f32_minmax_nan),
+        cmocka_unit_test(test_gor_in_ranges),
     };
     return cmocka_run_group_tests_name("reduce", tests, NULL, NULL);
 }

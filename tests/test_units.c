@@ -20,23 +20,6 @@
 
 enum { MODES = 3, PES = 1024 };
 
-/* Run text in mode k (0 plain, 1 engine on one thread, 2 engine on two threads, 64-PE
- * ranges); the run must halt. */
-static void run_mode(simtest *t, const mp2_machine *m, const char *text, int k)
-{
-    memset(t, 0, sizeof *t);
-    t->m = *m;
-    if (trace_parse(&t->p, "test.trace", text, strlen(text)) != 0)
-        fail_msg("cannot parse test program");
-    if (sim_init(&t->s, &t->m, &t->p, NULL, 0) != 0)
-        fail_msg("sim_init failed");
-    mp2_engine_opts eo = {k == 0, k == 2 ? 2u : 1u, k == 2 ? 64u : 0u};
-    sim_set_engine(&t->s, &eo);
-    t->rc = sim_run(&t->s);
-    if (t->rc != 0)
-        fail_msg("mode %d: run failed: %s", k, t->s.fault);
-}
-
 static uint32_t word(const mp2_pe *pe, uint32_t p, uint32_t a)
 {
     uint32_t v = 0;
@@ -64,7 +47,7 @@ static void test_uniform_then_plural_store(void **state)
                        "    halt\n";
     for (int k = 0; k < MODES; k++) {
         simtest t;
-        run_mode(&t, &m, text, k);
+        simtest_mode(&t, &m, text, k);
         const mp2_pe *pe = &t.s.pe;
         assert_false(pe_uniform_unit(pe, 128 / MP2_UNIT));
         assert_true(pe_uniform_unit(pe, 192 / MP2_UNIT));
@@ -106,7 +89,7 @@ static void test_issue_order(void **state)
                        "    halt\n";
     for (int k = 0; k < MODES; k++) {
         simtest t;
-        run_mode(&t, &m, text, k);
+        simtest_mode(&t, &m, text, k);
         for (uint32_t p = 0; p < PES; p++) {
             assert_int_equal(reg(&t, 2, p), 4);
             assert_int_equal(reg(&t, 4, p), 8);
@@ -148,7 +131,7 @@ static void test_straddling(void **state)
              4 * MP2_UNIT - 2, MP2_UNIT - 2, 2 * MP2_UNIT - 3);
     for (int k = 0; k < MODES; k++) {
         simtest t;
-        run_mode(&t, &m, text, k);
+        simtest_mode(&t, &m, text, k);
         const mp2_pe *pe = &t.s.pe;
         assert_false(pe_uniform_unit(pe, 0));
         assert_false(pe_uniform_unit(pe, 1));
@@ -192,7 +175,7 @@ static void test_partial_mask_store(void **state)
                        "    halt\n";
     for (int k = 0; k < MODES; k++) {
         simtest t;
-        run_mode(&t, &m, text, k);
+        simtest_mode(&t, &m, text, k);
         const mp2_pe *pe = &t.s.pe;
         assert_false(pe_uniform_unit(pe, 256 / MP2_UNIT));
         for (uint32_t p = 0; p < PES; p++) {
@@ -233,7 +216,7 @@ static void test_indirect_mixed(void **state)
              MP2_UNIT, MP2_UNIT);
     for (int k = 0; k < MODES; k++) {
         simtest t;
-        run_mode(&t, &m, text, k);
+        simtest_mode(&t, &m, text, k);
         const mp2_pe *pe = &t.s.pe;
         assert_true(pe_uniform_unit(pe, 512 / MP2_UNIT));
         assert_false(pe_uniform_unit(pe, 512 / MP2_UNIT + 1));
@@ -288,7 +271,7 @@ static void test_table_words(void **state)
              BASE, BASE + 2, BASE, BASE, BASE + 4 * WORDS);
     for (int k = 0; k < MODES; k++) {
         simtest t;
-        run_mode(&t, &m, text, k);
+        simtest_mode(&t, &m, text, k);
         for (uint32_t p = 0; p < PES; p++) {
             uint32_t w2, w4, w6;
             memcpy(&w2, tab + 4 * (p % 256), 4);
@@ -505,7 +488,7 @@ static void test_router_store_uniform(void **state)
     core_machine(&m);
     for (int k = 0; k < MODES; k++) {
         simtest t;
-        run_mode(&t, &m,
+        simtest_mode(&t, &m,
                  ".mp2trace 1\n"
                  "    li r1, 3\n"
                  "    sli s0, 320\n"

@@ -117,6 +117,10 @@ uint64_t rtr_rounds(mp2_net *n, const uint32_t *target, const uint8_t *active,
 uint32_t red_reduce(mp2_net *n, mp2_opcode op, const uint32_t *v, const uint8_t *active,
                     uint64_t *cycles, mp2_netstats *st);
 
+/* A reduction's cycles (the tree latency), counted in st: red_reduce's cost without its
+ * fold (when the value is known). */
+uint64_t red_charge(mp2_net *n, mp2_netstats *st);
+
 /* Inclusive prefix sum over active PEs in PE order, written in active PEs only. */
 uint64_t red_scanadd(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint8_t *active,
                      mp2_netstats *st);

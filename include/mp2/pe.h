@@ -100,6 +100,8 @@ enum { LANE_FAULT = 1, LANE_GROW = 2, LANE_NEED = 8 };
 int pe_kernel(mp2_pe *pe, const mp2_bent *b, uint32_t p0, uint32_t p1, mp2_lane *lx);
 /* Active PEs in [p0, p1). */
 uint32_t pe_count_active(const mp2_pe *pe, uint32_t p0, uint32_t p1);
+/* The OR of register r over the active PEs in [p0, p1) (0 if none). */
+uint32_t pe_or_active(const mp2_pe *pe, unsigned r, uint32_t p0, uint32_t p1);
 /* if, else, endif, all, endall (they change the E-bits). */
 int pe_is_enable(mp2_opcode op);
 /* An element-wise op: rD a function of its register operands and immediate alone. */
