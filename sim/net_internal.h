@@ -3,6 +3,7 @@
 #ifndef MP2_NET_INTERNAL_H
 #define MP2_NET_INTERNAL_H
 
+#include <stdatomic.h>
 #include <string.h>
 
 #include "mp2/net.h"
@@ -38,6 +39,35 @@ struct rtr_hslot {
 };
 
 void rtr_free_scratch(mp2_net *n);
+
+/* An operation on the host threads works in ranges of PEs: PE t is in range t >> shift,
+ * 2^shift PEs each (the last may have fewer); one range without threads, else up to
+ * NET_RANGES_PER_THREAD per thread.  *R: how many. */
+enum { NET_RANGES_MAX = 64, NET_RANGES_PER_THREAD = 8 };
+static inline uint32_t net_job_shift(const mp2_net *n, uint32_t *R)
+{
+    const uint64_t pes = n->m->pes, per = (uint64_t)n->threads * NET_RANGES_PER_THREAD;
+    const uint64_t want = n->threads <= 1 ? 1 : per < NET_RANGES_MAX ? per : NET_RANGES_MAX;
+    uint32_t shift = 0;
+    while (shift < 31 && (pes + (1ull << shift) - 1) >> shift > want)
+        shift++;
+    *R = (uint32_t)((pes + (1ull << shift) - 1) >> shift);
+    return shift;
+}
+
+/* The R ranges in blocks, one a thread (threads of them, at most R): block b is ranges
+ * end[b] .. end[b + 1] - 1, claimed through cur[b] (mp2_claim_range), first by thread b,
+ * which runs those PEs in the engine's passes and whose cache holds their registers and
+ * memory.  Returns the number of blocks. */
+static inline uint32_t net_blocks(uint32_t R, unsigned threads, uint32_t *end, atomic_uint *cur)
+{
+    const uint32_t nb = threads < R ? threads : R;
+    for (uint32_t b = 0; b <= nb; b++)
+        end[b] = (uint32_t)((uint64_t)R * b / nb);
+    for (uint32_t b = 0; b < nb; b++)
+        atomic_init(&cur[b], end[b]);
+    return nb;
+}
 
 /* Cycles to move one 32-bit word over a link of the given width. */
 static inline uint32_t word_clocks(uint32_t bits_per_clock)

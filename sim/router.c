@@ -30,7 +30,7 @@
  * skipped through a "next alive entry" forest (path halving). */
 enum { RTR_PATTERNS = 8 };
 enum { RTR_WORDS = 4 }; /* arbitration by ports: up to 64 x RTR_WORDS rounds */
-enum { RTR_RANGES_MAX = 64, RTR_RANGES_PER_THREAD = 8 }; /* a PE-memory operation's ranges */
+enum { RTR_RANGES_MAX = NET_RANGES_MAX }; /* a PE-memory operation's ranges (net_job_shift) */
 
 /* A source port with pending requests in the arbitration's first part: the pending ones
  * (bit i its i-th request), the port, its first request's index in the queue. */
@@ -728,7 +728,7 @@ static uint64_t route_memo(mp2_net *n, uint32_t changed, mp2_netstats *st)
 typedef struct rtr_job {
     mp2_net *n;
     void (*item)(struct rtr_job *j, uint32_t i);
-    uint32_t R, shift;         /* ranges, of 2^shift PEs each (job_shift) */
+    uint32_t R, shift;         /* ranges, of 2^shift PEs each (net_job_shift) */
     /* Ranges in blocks, block b (ranges bend[b] .. bend[b + 1] - 1) first thread b's: the
      * PEs the thread runs in the engine's passes, whose registers and memory its cache
      * holds; a thread done with its block takes the others' ranges. */
@@ -745,20 +745,6 @@ typedef struct rtr_job {
     const uint32_t *seg;       /* store: range r's senders order[seg[r] .. seg[r + 1]) (the
                                   plan's pseg) */
 } rtr_job;
-
-/* The ranges an operation is split into: PE t is in range t >> shift, 2^shift PEs each (the
- * last may have fewer); one range without threads, else up to RTR_RANGES_PER_THREAD per
- * thread.  *R: how many. */
-static uint32_t job_shift(const mp2_net *n, uint32_t *R)
-{
-    const uint64_t pes = n->m->pes, per = (uint64_t)n->threads * RTR_RANGES_PER_THREAD;
-    const uint64_t want = n->threads <= 1 ? 1 : per < RTR_RANGES_MAX ? per : RTR_RANGES_MAX;
-    uint32_t shift = 0;
-    while (shift < 31 && (pes + (1ull << shift) - 1) >> shift > want)
-        shift++;
-    *R = (uint32_t)((pes + (1ull << shift) - 1) >> shift);
-    return shift;
-}
 
 /* The first PE of range r (r = R: pes). */
 static uint32_t range_lo(const rtr_job *j, uint32_t r)
@@ -786,11 +772,7 @@ static void job_run(rtr_job *j, void (*item)(rtr_job *, uint32_t))
     mp2_net *n = j->n;
     const int threaded = n->run && (uint32_t)j->arb + j->R > 1;
     j->item = item;
-    j->nb = !threaded ? 1 : n->threads < j->R ? n->threads : j->R; /* a block per thread */
-    for (uint32_t b = 0; b <= j->nb; b++)
-        j->bend[b] = (uint32_t)((uint64_t)j->R * b / j->nb);
-    for (uint32_t b = 0; b < j->nb; b++)
-        atomic_init(&j->cur[b], j->bend[b]);
+    j->nb = net_blocks(j->R, threaded ? n->threads : 1, j->bend, j->cur);
     atomic_init(&j->arb_taken, 0);
     if (threaded)
         n->run(n->run_ctx, job_task, j);
@@ -1151,7 +1133,7 @@ int rtr_store(mp2_net *n, mp2_pe *pe, unsigned width,
     const mp2_machine *m = n->m;
     const uint32_t pes = m->pes, pmem_bytes = pe->pmem_bytes;
     uint32_t R;
-    const uint32_t shift = job_shift(n, &R);
+    const uint32_t shift = net_job_shift(n, &R);
     struct rtr_arb *arb = arb_get(n, pes / (m->cluster_x * m->cluster_y));
     MP2_ASSERT(width >= 1 && width <= 4);
     /* Check every active request (target PE in range, [addr + imm, + width) inside memory;
@@ -1252,7 +1234,7 @@ int rtr_load(mp2_net *n, const mp2_pe *pe, unsigned width,
 {
     const mp2_machine *m = n->m;
     uint32_t R;
-    const uint32_t shift = job_shift(n, &R);
+    const uint32_t shift = net_job_shift(n, &R);
     arb_get(n, m->pes / (m->cluster_x * m->cluster_y));
     /* the checks on this thread (every active request; the first bad PE faults, writing
      * nothing) and each PE's key of the pattern written over the memo's, in one pass; then

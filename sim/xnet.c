@@ -1,5 +1,7 @@
 /* xnet.c — the X-net: an 8-neighbour toroidal mesh of bit-serial links.  A transfer moves one
  * 32-bit word per PE from the PE `dist` steps away in one direction to every active PE.
+ * With host threads (net_set_workers) each moves the words of the PEs it runs in the
+ * engine's passes (net_blocks), so their registers stay in its cache.
  *
  * Timing (cycles), w = 32 bits, b = xnet.bits_per_clock:
  *   pipe mode:  cost.xpipe + xnet.setup + ceil(w / b) + xnet.hop * dist
@@ -100,28 +102,76 @@ static uint32_t move_active(uint32_t *restrict d, const uint32_t *restrict s,
     return w;
 }
 
+/* A transfer in ranges of PEs (net_job_shift), each range's words moved by one thread. */
+typedef struct xnet_job {
+    const mp2_machine *m;
+    uint32_t *dst;
+    const uint32_t *src;
+    const uint8_t *active;
+    uint32_t sx;               /* row y's PE x takes the word of PE (x + sx) mod nx ... */
+    int64_t dy;                /* ... of row y + dy (mod ny) */
+    uint32_t R, shift, nb, bend[NET_RANGES_MAX + 1];
+    atomic_uint cur[NET_RANGES_MAX];
+    uint32_t words[NET_RANGES_MAX]; /* per range: its active PEs */
+} xnet_job;
+
+/* The words of PEs [p0, p1), row by row: in row y, x < nx - sx from sx + x, the rest from
+ * the row's start.  Returns how many PEs are active. */
+static uint32_t xnet_part(const xnet_job *j, uint32_t p0, uint32_t p1)
+{
+    const uint32_t nx = j->m->nxproc, ny = j->m->nyproc, cut = nx - j->sx;
+    uint32_t words = 0;
+    for (uint32_t y = p0 / nx; y < ny && (uint64_t)y * nx < p1; y++) {
+        const uint32_t *srow = j->src + (size_t)wrap(y, j->dy, ny) * nx;
+        uint32_t *drow = j->dst + (size_t)y * nx;
+        const uint8_t *arow = j->active + (size_t)y * nx;
+        const uint32_t x0 = p0 > y * nx ? p0 - y * nx : 0;
+        const uint32_t x1 = (uint64_t)p1 < (uint64_t)(y + 1) * nx ? p1 - y * nx : nx;
+        if (x0 < cut) {
+            const uint32_t e = x1 < cut ? x1 : cut;
+            words += move_active(drow + x0, srow + j->sx + x0, arow + x0, e - x0);
+        }
+        if (x1 > cut) {
+            const uint32_t b = x0 > cut ? x0 : cut;
+            words += move_active(drow + b, srow + (b - cut), arow + b, x1 - b);
+        }
+    }
+    return words;
+}
+
+static void xnet_task(void *arg, unsigned t, unsigned nt)
+{
+    xnet_job *j = arg;
+    (void)nt;
+    const uint64_t pes = j->m->pes;
+    for (uint32_t k = 0, r; (r = mp2_claim_range(j->cur, j->bend, j->nb, t, &k)) != UINT32_MAX;) {
+        const uint64_t lo = (uint64_t)r << j->shift, hi = lo + (1ull << j->shift);
+        j->words[r] = xnet_part(j, (uint32_t)lo, (uint32_t)(hi < pes ? hi : pes));
+    }
+}
+
 uint64_t xnet_get(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint8_t *active,
                   mp2_dir dir, uint32_t dist, int copy, mp2_netstats *st)
 {
     const mp2_machine *m = n->m;
-    uint32_t nx = m->nxproc, ny = m->nyproc;
-    uint32_t sx = wrap(0, (int64_t)dir_dx[dir] * dist, nx);
-    uint32_t words = 0;
     /* the words are read from a snapshot when dst shares memory with src (one register) */
     const uintptr_t ds = (uintptr_t)dst, ss = (uintptr_t)src, len = (uintptr_t)m->pes * 4;
     if (ds < ss + len && ss < ds + len) {
         memcpy(n->tmp, src, (size_t)m->pes * sizeof *src);
         src = n->tmp;
     }
-    /* row y's PE x takes the word of PE (x + sx) mod nx of row yy: x < nx - sx from
-     * sx + x, the rest from the row's start */
-    for (uint32_t y = 0; y < ny; y++) {
-        uint32_t yy = wrap(y, (int64_t)dir_dy[dir] * dist, ny);
-        const uint32_t *srow = src + (size_t)yy * nx;
-        uint32_t *drow = dst + (size_t)y * nx;
-        const uint8_t *arow = active + (size_t)y * nx;
-        words += move_active(drow, srow + sx, arow, nx - sx);
-        words += move_active(drow + (nx - sx), srow, arow + (nx - sx), sx);
+    xnet_job j = {.m = m, .dst = dst, .src = src, .active = active,
+                  .sx = wrap(0, (int64_t)dir_dx[dir] * dist, m->nxproc),
+                  .dy = (int64_t)dir_dy[dir] * dist};
+    j.shift = net_job_shift(n, &j.R);
+    uint32_t words = 0;
+    if (n->run && j.R > 1) {
+        j.nb = net_blocks(j.R, n->threads, j.bend, j.cur);
+        n->run(n->run_ctx, xnet_task, &j);
+        for (uint32_t r = 0; r < j.R; r++)
+            words += j.words[r];
+    } else {
+        words = xnet_part(&j, 0, m->pes);
     }
     uint64_t cycles = xnet_transfer_cycles(m, dist, copy);
     if (st) {

@@ -7,7 +7,6 @@
 #include <stdint.h>
 #include <cmocka.h>
 
-#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -682,37 +681,6 @@ static void reference_store(const mp2_machine *m, uint32_t bytes, unsigned width
  * some across a unit's end; sparse active sets; and the value column shared with the address
  * or the target column.  Every PE's memory, every high-water mark, the collisions, words,
  * rounds and conflicts must be the reference's. */
-/* net_set_workers' runner on real host threads: fn on new threads 1 .. nt-1 and on the
- * calling thread as 0 (ctx: nt). */
-typedef struct trun {
-    mp2_task_fn *fn;
-    void *arg;
-    unsigned t, nt;
-} trun;
-
-static void *trun_main(void *p)
-{
-    trun *a = p;
-    a->fn(a->arg, a->t, a->nt);
-    return NULL;
-}
-
-static void thread_run(void *ctx, mp2_task_fn *fn, void *arg)
-{
-    enum { MAXT = 8 };
-    const unsigned nt = *(const unsigned *)ctx;
-    pthread_t tid[MAXT];
-    trun a[MAXT];
-    assert_true(nt >= 2 && nt <= MAXT);
-    for (unsigned t = 1; t < nt; t++) {
-        a[t] = (trun){fn, arg, t, nt};
-        assert_int_equal(pthread_create(&tid[t], NULL, trun_main, &a[t]), 0);
-    }
-    fn(arg, 0, nt);
-    for (unsigned t = 1; t < nt; t++)
-        pthread_join(tid[t], NULL);
-}
-
 /* One store checked against the reference (want, want_hw: every PE's memory and high-water
  * mark so far, updated): memory, high-water marks, collisions, words, rounds and conflicts.
  * Returns its collisions. */

@@ -1,5 +1,6 @@
 /* test_xnet.c — the X-net: toroidal wraparound at every edge and corner in all 8 directions on
- * 1K and 16K grids, any distance, active receivers only, pipe and copy timing. */
+ * 1K and 16K grids, any distance, active receivers only, pipe and copy timing; the same on
+ * host threads (net_set_workers), ranges of PEs that split rows included. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -46,31 +47,39 @@ static void test_corners_by_hand(void **state)
     }
 }
 
-/* Every PE, every direction, distances across the wrap, on 1K and 16K. */
-static void check_grid(uint32_t nx, uint32_t ny)
+/* Every PE, every direction, distances across the wrap, on an nx x ny grid; with threads
+ * (1: none) host threads and, then, every fifth PE inactive (it keeps its word). */
+static void check_grid(uint32_t nx, uint32_t ny, unsigned threads)
 {
     mp2_machine m;
     test_machine(&m, nx, ny);
     mp2_net *n = net_new(&m);
+    if (threads > 1)
+        net_set_workers(n, thread_run, &threads, threads);
     uint32_t *src = mp2_malloc(m.pes * 4), *dst = mp2_malloc(m.pes * 4);
     uint8_t *act = mp2_malloc(m.pes);
     const uint32_t dists[] = {1, 2, 3, 7, nx - 1, nx, nx + 1, 2 * nx + 5};
-    for (uint32_t p = 0; p < m.pes; p++)
-        act[p] = 1;
+    uint32_t on = 0;
+    for (uint32_t p = 0; p < m.pes; p++) {
+        act[p] = threads == 1 || p % 5 != 2;
+        on += act[p];
+    }
     for (int dir = 0; dir < 8; dir++)
         for (size_t k = 0; k < sizeof dists / sizeof dists[0]; k++) {
-            for (uint32_t p = 0; p < m.pes; p++)
+            for (uint32_t p = 0; p < m.pes; p++) {
                 src[p] = p * 3u + 7u;
+                dst[p] = ~p;
+            }
             mp2_netstats st = {0};
             xnet_get(n, dst, src, act, (mp2_dir)dir, dists[k], 0, &st);
             for (uint32_t p = 0; p < m.pes; p++) {
                 uint32_t q = ref_neighbor(&m, p, dir, dists[k]);
-                if (dst[p] != q * 3u + 7u)
-                    fail_msg("%ux%u dir %d dist %u PE %u: got %u want from PE %u", nx, ny, dir,
-                             dists[k], p, dst[p], q);
+                if (dst[p] != (act[p] ? q * 3u + 7u : ~p))
+                    fail_msg("%ux%u, %u threads, dir %d dist %u PE %u: got %u want from PE %u",
+                             nx, ny, threads, dir, dists[k], p, dst[p], act[p] ? q : p);
                 assert_int_equal(xnet_neighbor(&m, p, (mp2_dir)dir, dists[k]), q);
             }
-            assert_int_equal(st.xnet_words, m.pes);
+            assert_int_equal(st.xnet_words, on);
         }
     free(src);
     free(dst);
@@ -78,9 +87,18 @@ static void check_grid(uint32_t nx, uint32_t ny)
     net_free(n);
 }
 
-static void test_wrap_1k(void **state) { (void)state; check_grid(32, 32); }
-static void test_wrap_16k(void **state) { (void)state; check_grid(128, 128); }
-static void test_wrap_rectangular(void **state) { (void)state; check_grid(64, 32); }
+static void test_wrap_1k(void **state) { (void)state; check_grid(32, 32, 1); }
+static void test_wrap_16k(void **state) { (void)state; check_grid(128, 128, 1); }
+static void test_wrap_rectangular(void **state) { (void)state; check_grid(64, 32, 1); }
+
+/* On host threads: 16K on 2 (ranges of whole rows), and 48 x 24 on 3 (24 ranges of 64 PEs:
+ * most begin or end inside a row). */
+static void test_wrap_threads(void **state)
+{
+    (void)state;
+    check_grid(128, 128, 2);
+    check_grid(48, 24, 3);
+}
 
 /* Receivers must be active; senders need not be.  Source and destination may be one column. */
 static void test_masking_and_aliasing(void **state)
@@ -100,6 +118,14 @@ static void test_masking_and_aliasing(void **state)
         uint32_t want = p % 2 == 0 ? ref_neighbor(&m, p, DIR_E, 1) : p;
         assert_int_equal(reg[p], want); /* odd (inactive) PEs sent but kept their value */
     }
+    /* again in place on 3 host threads, from the south-west: every word is the one before */
+    unsigned threads = 3;
+    net_set_workers(n, thread_run, &threads, threads);
+    uint32_t before[1024];
+    memcpy(before, reg, sizeof reg);
+    xnet_get(n, reg, reg, act, DIR_SW, 2, 0, NULL);
+    for (uint32_t p = 0; p < 1024; p++)
+        assert_int_equal(reg[p], p % 2 == 0 ? before[ref_neighbor(&m, p, DIR_SW, 2)] : before[p]);
     net_free(n);
 }
 
@@ -131,6 +157,7 @@ int main(void)
         cmocka_unit_test(test_wrap_1k),
         cmocka_unit_test(test_wrap_16k),
         cmocka_unit_test(test_wrap_rectangular),
+        cmocka_unit_test(test_wrap_threads),
         cmocka_unit_test(test_masking_and_aliasing),
         cmocka_unit_test(test_timing),
     };

@@ -1,15 +1,49 @@
 /* testutil.h — small helpers shared by the cmocka tests: a machine built in code (so unit
- * tests do not depend on the config files' values), a deterministic random generator and a
- * text file written (include after cmocka.h). */
+ * tests do not depend on the config files' values), a deterministic random generator, a
+ * text file written, and the networks' work on real host threads (include after
+ * cmocka.h). */
 #ifndef MP2_TESTUTIL_H
 #define MP2_TESTUTIL_H
 
+#include <pthread.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "mp2/isa.h"
 #include "mp2/machine.h"
+#include "mp2/net.h"
+
+/* net_set_workers' runner on real host threads: fn on new threads 1 .. nt-1 and on the
+ * calling thread as 0 (ctx: nt). */
+typedef struct trun {
+    mp2_task_fn *fn;
+    void *arg;
+    unsigned t, nt;
+} trun;
+
+static inline void *trun_main(void *p)
+{
+    trun *a = p;
+    a->fn(a->arg, a->t, a->nt);
+    return NULL;
+}
+
+static inline void thread_run(void *ctx, mp2_task_fn *fn, void *arg)
+{
+    enum { MAXT = 8 };
+    const unsigned nt = *(const unsigned *)ctx;
+    pthread_t tid[MAXT];
+    trun a[MAXT];
+    assert_true(nt >= 2 && nt <= MAXT);
+    for (unsigned t = 1; t < nt; t++) {
+        a[t] = (trun){fn, arg, t, nt};
+        assert_int_equal(pthread_create(&tid[t], NULL, trun_main, &a[t]), 0);
+    }
+    fn(arg, 0, nt);
+    for (unsigned t = 1; t < nt; t++)
+        pthread_join(tid[t], NULL);
+}
 
 /* Two instructions the same, field by field: the bytes between a struct's fields are not
  * part of its value (a build with other instrumentation leaves them otherwise). */
