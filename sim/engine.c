@@ -720,7 +720,9 @@ static void flush_ranges(struct mp2_engine *e)
     }
 }
 
-int eng_flush(mp2_sim *s)
+/* eng_flush, and with or_reg >= 0 eng_flush_or's OR of that register (nothing held: no
+ * batch runs, the caller folds the column as it is). */
+static int flush_held(mp2_sim *s, int or_reg)
 {
     struct mp2_engine *e = s->eng;
     if (!e || e->flushing)
@@ -730,25 +732,15 @@ int eng_flush(mp2_sim *s)
     for (unsigned r = 0; r < MP2_NREGS; r++)
         if (need(s, r) != 0)
             return -1;
-    return run_batch(s);
-}
-
-int eng_flush_or(mp2_sim *s, unsigned r)
-{
-    struct mp2_engine *e = s->eng;
-    if (!e || e->flushing)
-        return 0;
-    e->or_ok = 0;
-    for (unsigned k = 0; k < MP2_NREGS; k++)
-        if (need(s, k) != 0)
-            return -1;
-    if (e->n == 0)
-        return 0; /* nothing held: the column is read as it is */
-    e->or_reg = (int)r;
+    e->or_reg = or_reg;
     const int rc = run_batch(s);
     e->or_reg = -1;
     return rc;
 }
+
+int eng_flush(mp2_sim *s) { return flush_held(s, -1); }
+
+int eng_flush_or(mp2_sim *s, unsigned r) { return flush_held(s, (int)r); }
 
 int eng_or_result(mp2_sim *s, unsigned r, uint32_t *v)
 {

@@ -190,9 +190,9 @@ static void test_f32_minmax_nan(void **state)
 /* Global ORs after held instructions (the ranges fold them: sim/engine.c eng_flush_or), under
  * every E-bit set, a few, the complement of some, none, after an X-net shift that followed
  * another OR (nothing held: the column is folded as it is, not the last OR's value) and over
- * a uniform register: PE p holds 1 << (p % 32),
- * so an inactive PE's bit would show.  The same values and cycles on the plain interpreter,
- * the engine on one thread and on two with 64-PE ranges (core-1k.cfg: 1024 PEs). */
+ * a uniform register.  PE p holds 1 << (p % 32), so an inactive PE's bit would show.  The
+ * same values and cycles on the plain interpreter, the engine on one thread and on two with
+ * 64-PE ranges (core-1k.cfg: 1024 PEs). */
 static void test_gor_in_ranges(void **state)
 {
     (void)state;
