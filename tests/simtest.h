@@ -65,16 +65,24 @@ static inline float fre(simtest *t, unsigned r, uint32_t pe)
 
 #endif
 
-/* Run a program given as trace text on machine m (already set up).  Returns sim_run's
- * result; a parse or setup failure fails the test. */
-static inline int simtest_text(simtest *t, const mp2_machine *m, const char *text)
+/* Parse text and set up machine m (already loaded) to run it, the timeline on or off; a
+ * parse or setup failure fails the test. */
+static inline void simtest_setup(simtest *t, const mp2_machine *m, const char *text,
+                                 int timeline)
 {
     memset(t, 0, sizeof *t);
     t->m = *m;
     if (trace_parse(&t->p, "test.trace", text, strlen(text)) != 0)
         fail_msg("cannot parse test program");
-    if (sim_init(&t->s, &t->m, &t->p, NULL, 1) != 0)
+    if (sim_init(&t->s, &t->m, &t->p, NULL, timeline) != 0)
         fail_msg("sim_init failed");
+}
+
+/* Run a program given as trace text on machine m (already set up).  Returns sim_run's
+ * result; a parse or setup failure fails the test. */
+static inline int simtest_text(simtest *t, const mp2_machine *m, const char *text)
+{
+    simtest_setup(t, m, text, 1);
     t->rc = sim_run(&t->s);
     return t->rc;
 }
@@ -83,12 +91,7 @@ static inline int simtest_text(simtest *t, const mp2_machine *m, const char *tex
  * thread, 2 on two threads with 64-PE ranges); the run must halt. */
 static inline void simtest_mode(simtest *t, const mp2_machine *m, const char *text, int k)
 {
-    memset(t, 0, sizeof *t);
-    t->m = *m;
-    if (trace_parse(&t->p, "test.trace", text, strlen(text)) != 0)
-        fail_msg("cannot parse test program");
-    if (sim_init(&t->s, &t->m, &t->p, NULL, 0) != 0)
-        fail_msg("sim_init failed");
+    simtest_setup(t, m, text, 0);
     mp2_engine_opts eo = {k == 0, k == 2 ? 2u : 1u, k == 2 ? 64u : 0u};
     sim_set_engine(&t->s, &eo);
     t->rc = sim_run(&t->s);
