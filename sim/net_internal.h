@@ -55,6 +55,13 @@ static inline uint32_t net_job_shift(const mp2_net *n, uint32_t *R)
     return shift;
 }
 
+/* The first PE of range r of 2^shift PEs each (r = R: pes). */
+static inline uint32_t net_range_lo(uint32_t pes, uint32_t shift, uint32_t r)
+{
+    const uint64_t lo = (uint64_t)r << shift;
+    return (uint32_t)(lo < pes ? lo : pes);
+}
+
 /* The R ranges in blocks, one a thread (threads of them, at most R): block b is ranges
  * end[b] .. end[b + 1] - 1, claimed through cur[b] (mp2_claim_range), first by thread b,
  * which runs those PEs in the engine's passes and whose cache holds their registers and

@@ -746,13 +746,6 @@ typedef struct rtr_job {
                                   plan's pseg) */
 } rtr_job;
 
-/* The first PE of range r (r = R: pes). */
-static uint32_t range_lo(const rtr_job *j, uint32_t r)
-{
-    const uint64_t lo = (uint64_t)r << j->shift, pes = j->n->m->pes;
-    return (uint32_t)(lo < pes ? lo : pes);
-}
-
 /* Thread t's part: the arbitration if no thread has taken it, its block's ranges, then any
  * range left in the other blocks. */
 static void job_task(void *arg, unsigned t, unsigned nt)
@@ -1177,7 +1170,8 @@ static void load_item(rtr_job *j, uint32_t i)
     }
     enum { AHEAD = 24, RING = 32 };
     const uint32_t r = i - (uint32_t)j->arb, imm = j->imm;
-    const uint32_t p0 = range_lo(j, r), p1 = range_lo(j, r + 1);
+    const uint32_t pes = j->n->m->pes;
+    const uint32_t p0 = net_range_lo(pes, j->shift, r), p1 = net_range_lo(pes, j->shift, r + 1);
     const mp2_pe *pe = j->pe;
     const uint32_t *src = j->tgt, *addr = j->addr;
     const uint8_t *active = j->active;

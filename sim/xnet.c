@@ -143,11 +143,10 @@ static void xnet_task(void *arg, unsigned t, unsigned nt)
 {
     xnet_job *j = arg;
     (void)nt;
-    const uint64_t pes = j->m->pes;
-    for (uint32_t k = 0, r; (r = mp2_claim_range(j->cur, j->bend, j->nb, t, &k)) != UINT32_MAX;) {
-        const uint64_t lo = (uint64_t)r << j->shift, hi = lo + (1ull << j->shift);
-        j->words[r] = xnet_part(j, (uint32_t)lo, (uint32_t)(hi < pes ? hi : pes));
-    }
+    const uint32_t pes = j->m->pes;
+    for (uint32_t k = 0, r; (r = mp2_claim_range(j->cur, j->bend, j->nb, t, &k)) != UINT32_MAX;)
+        j->words[r] = xnet_part(j, net_range_lo(pes, j->shift, r),
+                                net_range_lo(pes, j->shift, r + 1));
 }
 
 uint64_t xnet_get(mp2_net *n, uint32_t *dst, const uint32_t *src, const uint8_t *active,
