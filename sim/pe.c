@@ -1585,29 +1585,30 @@ int pe_op_rldx32(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
     return remote_mem(s, in, 4, 0, cycles);
 }
 
+/* A reduction of rA's column over the active PEs into sD, by the reduction network. */
+static int reduce_column(mp2_sim *s, const mp2_insn *in, mp2_opcode op, uint64_t *cycles)
+{
+    uint64_t c = 0;
+    s->acu.s[in->a[0]] = red_reduce(s->net, op, pe_col(&s->pe, in->a[1]), pe_active(&s->pe),
+                                    &c, &s->st.net);
+    *cycles += c;
+    return 0;
+}
+
 #define REDUCE(name)                                                                          \
     int pe_op_##name(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)                        \
     {                                                                                         \
-        uint64_t c = 0;                                                                       \
-        s->acu.s[in->a[0]] = red_reduce(s->net, OP_##name, pe_col(&s->pe, in->a[1]),          \
-                                        pe_active(&s->pe), &c, &s->st.net);                        \
-        *cycles += c;                                                                         \
-        return 0;                                                                             \
+        return reduce_column(s, in, OP_##name, cycles);                                       \
     }
 /* The global OR: the ranges of the blocked engine worked it out as they finished (see
  * eng_flush_or), or the reduction network's fold over the column. */
 int pe_op_gor(mp2_sim *s, const mp2_insn *in, uint64_t *cycles)
 {
     uint32_t v;
-    if (eng_or_result(s, in->a[1], &v)) {
-        s->acu.s[in->a[0]] = v;
-        *cycles += red_charge(s->net, &s->st.net);
-        return 0;
-    }
-    uint64_t c = 0;
-    s->acu.s[in->a[0]] = red_reduce(s->net, OP_gor, pe_col(&s->pe, in->a[1]),
-                                    pe_active(&s->pe), &c, &s->st.net);
-    *cycles += c;
+    if (!eng_or_result(s, in->a[1], &v))
+        return reduce_column(s, in, OP_gor, cycles);
+    s->acu.s[in->a[0]] = v;
+    *cycles += red_charge(s->net, &s->st.net);
     return 0;
 }
 
