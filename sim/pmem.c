@@ -232,7 +232,13 @@ static int pmem_stream(const uint8_t *file, size_t n, const char *path, pmem_sin
  * Version 2: chunked images
  * ---------------------------------------------------------------------------------------- */
 
-enum { MAX_PMEM2_TOTAL_SHIFT = 36, MAX_CHUNK = 1u << 30, CHUNK_TARGET = 4u << 20 };
+/* A writer's default chunk: about CHUNK_TARGET bytes; of the column form, larger, so that
+ * each column is COL_TARGET bytes, while the chunk stays within COL_CHUNK_MAX (a reader puts
+ * a column stored as it is straight into its place with one piece of a read: 2 KB pieces of
+ * 64-PE chunks made a 256^3 octree frame's 385 MB image take 1.6 times the CPU of 32 KB ones,
+ * most of it the system's per-piece work) */
+enum { MAX_PMEM2_TOTAL_SHIFT = 36, MAX_CHUNK = 1u << 30, CHUNK_TARGET = 4u << 20,
+       COL_TARGET = 32u << 10, COL_CHUNK_MAX = 64u << 20, WRITE_PIECE = 1u << 20 };
 /* The chunked writer's LZ4 acceleration (1 = LZ4's default; larger: faster, larger files). */
 enum { LZ4_ACCEL = 1 };
 
@@ -960,7 +966,10 @@ struct pmem_writer {
     char *path;
     uint32_t pes, bytes, cpes, nchunks, next, k;
     int regs, codec;
-    uint8_t *chunk;  /* the chunk being filled: memory of cpes PEs, then their registers */
+    uint8_t *chunk;  /* the chunk being filled: memory of cpes PEs, then their registers
+                        (mp2_zalloc: huge pages where the system has them, so that gathering
+                        a column a piece a PE does not miss the TLB for each) */
+    size_t raw;      /* its bytes */
     uint8_t *col;    /* columns: one unit of the chunk's PEs, gathered */
     uint8_t *cbuf;   /* compressed */
     size_t ccap;
@@ -979,7 +988,7 @@ void pmem_writer_abort(pmem_writer *w)
     if (w->zc)
         ZSTD_freeCCtx(w->zc);
     free(w->path);
-    free(w->chunk);
+    mp2_zfree(w->chunk, w->raw);
     free(w->col);
     free(w->cbuf);
     free(w->index);
@@ -1018,6 +1027,9 @@ pmem_writer *pmem_writer_open(const char *path, uint32_t pes, uint32_t bytes, in
         chunk_pes = 1;
         while ((size_t)chunk_pes * 2 * per <= CHUNK_TARGET && chunk_pes * 2 <= pes)
             chunk_pes *= 2;
+        while (compress == MP2_PMEM_COLS && (size_t)chunk_pes * MP2_PMEM_COL < COL_TARGET &&
+               (size_t)chunk_pes * 2 * per <= COL_CHUNK_MAX && chunk_pes * 2 <= pes)
+            chunk_pes *= 2;
     }
     if (chunk_pes > pes)
         chunk_pes = pes;
@@ -1039,7 +1051,8 @@ pmem_writer *pmem_writer_open(const char *path, uint32_t pes, uint32_t bytes, in
     w->regs = regs != 0;
     w->codec = compress;
     const size_t raw = (size_t)chunk_pes * per;
-    w->chunk = mp2_malloc(raw);
+    w->raw = raw;
+    w->chunk = mp2_zalloc(raw);
     w->ccap = compress == MP2_PMEM_ZSTD   ? ZSTD_compressBound(raw)
               : compress == MP2_PMEM_ZLIB ? (size_t)compressBound((uLong)raw)
               : compress == MP2_PMEM_LZ4  ? (size_t)LZ4_compressBound((int)raw)
@@ -1196,8 +1209,13 @@ static int writer_flush(pmem_writer *w)
     }
     if (w->codec != MP2_PMEM_COLS)
         crc = mp2_crc32_more(0, w->chunk, raw);
-    if (fwrite(out, 1, st, w->o.fp) != st)
-        return mp2_error("%s: write failed", w->path);
+    /* in pieces of WRITE_PIECE: this system took six times as long over a 24 MB write as
+     * over the same bytes in 1.5 MB ones */
+    for (size_t at = 0; at < st; at += WRITE_PIECE) {
+        const size_t k = st - at < WRITE_PIECE ? st - at : WRITE_PIECE;
+        if (fwrite(out + at, 1, k, w->o.fp) != k)
+            return mp2_error("%s: write failed", w->path);
+    }
     uint8_t *e = w->index + (size_t)w->k * MP2_PMEM2_ENTRY;
     wr64(e, w->at);
     wr64(e + 8, st);

@@ -745,6 +745,42 @@ static void test_chunked_writer(void **state)
     pmem_free(&a);
 }
 
+/* The writer's default chunk: a power of two of about 4 MiB, or with the column form columns of
+ * 32 KiB where the chunk stays within 64 MiB; never more PEs than the image has.  An aborted
+ * writer leaves no file. */
+static void test_default_chunk(void **state)
+{
+    (void)state;
+    static const struct {
+        uint32_t pes, bytes;
+        int regs, form;
+        uint32_t chunk;
+    } cases[] = {
+        {16384, 54988, 0, MP2_PMEM_RAW, 64},    /* 4 MiB / 54988 bytes */
+        {16384, 54988, 0, MP2_PMEM_LZ4, 64},
+        {16384, 54988, 0, MP2_PMEM_COLS, 1024}, /* 32 KiB columns: 54 MiB a chunk */
+        {16384, 65536, 1, MP2_PMEM_COLS, 512},  /* 1024 PEs with their registers: > 64 MiB */
+        {16384, 65536, 0, MP2_PMEM_COLS, 1024}, /* without: 64 MiB exactly */
+        {16384, 200000, 0, MP2_PMEM_COLS, 256}, /* 512 would be 98 MiB */
+        {16384, 7944, 1, MP2_PMEM_COLS, 1024},
+        {100, 54988, 0, MP2_PMEM_COLS, 64},     /* at most the PEs there are, a power of two */
+        {16384, 3000000, 0, MP2_PMEM_RAW, 1},   /* more than 2 MiB a PE: one PE a chunk */
+        {16384, 3000000, 0, MP2_PMEM_COLS, 16}, /* 48 MB */
+    };
+    char path[512];
+    snprintf(path, sizeof path, "%s/chunk.pmem", tmpdir);
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        pmem_writer *w = pmem_writer_open(path, cases[i].pes, cases[i].bytes, cases[i].regs,
+                                          cases[i].form, 0);
+        assert_non_null(w);
+        if (pmem_writer_chunk_pes(w) != cases[i].chunk)
+            fail_msg("case %zu: %u PEs a chunk, expected %u", i, pmem_writer_chunk_pes(w),
+                     cases[i].chunk);
+        pmem_writer_abort(w);
+        assert_int_equal(access(path, F_OK), -1);
+    }
+}
+
 /* A place that gives at most `room` bytes at a time into a buffer of the range. */
 typedef struct range_buf {
     uint8_t *buf;
@@ -1264,6 +1300,7 @@ int main(void)
         cmocka_unit_test(test_number_syntax),
         cmocka_unit_test(test_pmem_named_by_directive),
         cmocka_unit_test(test_chunked_writer),
+        cmocka_unit_test(test_default_chunk),
         cmocka_unit_test(test_pmem_range),
         cmocka_unit_test(test_chunked_damage),
         cmocka_unit_test(test_columns_kind_rule),

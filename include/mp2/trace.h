@@ -169,8 +169,9 @@ int pmem_write_from(const char *path, uint32_t pes, uint32_t bytes, const uint8_
 /* ---- writing a chunked image one PE range at a time ----
  * pmem_writer_open starts path (written to a temporary file, renamed into place by close);
  * regs says whether registers follow each chunk's memory; compress as pmem_write (without
- * MP2_PMEM_SINGLE); chunk_pes the PEs per chunk (0: a default, a power of two of about 4 MiB
- * of memory).  NULL (message printed) on error. */
+ * MP2_PMEM_SINGLE); chunk_pes the PEs per chunk (0: a default, a power of two: about 4 MiB
+ * of memory, or with MP2_PMEM_COLS enough PEs for columns of 32 KiB where a chunk stays
+ * within 64 MiB).  NULL (message printed) on error. */
 typedef struct pmem_writer pmem_writer;
 pmem_writer *pmem_writer_open(const char *path, uint32_t pes, uint32_t bytes, int regs,
                               int compress, uint32_t chunk_pes);
