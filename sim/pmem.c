@@ -505,11 +505,13 @@ static int col_table_read(const psrc *s, const chunked *c, uint32_t k, uint8_t *
 
 /* Where a chunk's blocks are (its columns in unit order, then its registers), when not one
  * after another after the units stored once as the chunk is stored (cols_fetch): block i's
- * stored bytes at at[i], or, for a column stored as it is, already in place at done[i]. */
+ * stored bytes at at[i], or, for a column stored as it is, already in place at done[i], its
+ * CRC-32 dcrc[i] (worked out as it was read, while in the host's cache). */
 typedef struct col_blocks {
     size_t avail; /* the bytes of the chunk's head at src */
     const uint8_t **at;
     uint8_t **done;
+    uint32_t *dcrc;
 } col_blocks;
 
 /* Chunk k of an image in columns, its st stored bytes at src (or its head there and its
@@ -533,6 +535,13 @@ static int cols_decode(const chunked *c, uint32_t k, const uint8_t *src, size_t 
     uint32_t crc = mp2_crc32_more(0, src, units);
     const uint8_t *sv = src + head, *bp = sv + same;
     size_t bi = 0;
+    /* a column read into place: its CRC-32 appended to crc's (zlib's operator, for the
+     * columns' two lengths: every unit's but the last, and the last's) */
+    uLong op_len = 0, op_last = 0;
+    if (bl) {
+        op_len = crc32_combine_gen((z_off_t)((size_t)n * MP2_PMEM_COL));
+        op_last = crc32_combine_gen((z_off_t)((size_t)n * col_width(c->bytes, units - 1)));
+    }
     for (uint32_t v = 0; v < units; v++) {
         const uint32_t w = col_width(c->bytes, v), at = v * MP2_PMEM_COL;
         if (!src[v]) {
@@ -549,7 +558,8 @@ static int cols_decode(const chunked *c, uint32_t k, const uint8_t *src, size_t 
         bi++;
         bp += sz;
         if (done) { /* read straight into place */
-            crc = mp2_crc32_more(crc, done, len);
+            crc = (uint32_t)crc32_combine_op(crc, bl->dcrc[bi - 1],
+                                             v + 1 == units ? op_last : op_len);
             continue;
         }
         uint8_t *dst = whole && u->place ? u->place(u->ctx, a - lo, n, at, w) : NULL;
@@ -805,15 +815,38 @@ static void iov_add(struct iovec *iov, int *ni, uint8_t *p, size_t n)
         iov[(*ni)++] = (struct iovec){p, n};
 }
 
+/* The ni iovecs of a read at *off (src_readv), then the CRC-32 of each column of blocks
+ * [b0, b1) that it put in place, while its bytes are still in the host's cache; *off past
+ * them.  0, or -1 if they are not all there. */
+static int fetch_part(const psrc *s, uint64_t *off, struct iovec *iov, int ni, col_blocks *bl,
+                      const uint32_t *sizes, size_t b0, size_t b1)
+{
+    uint64_t n = 0;
+    for (int i = 0; i < ni; i++)
+        n += iov[i].iov_len;
+    if (src_readv(s, *off, iov, ni) != 0)
+        return -1;
+    *off += n;
+    for (size_t b = b0; b < b1; b++)
+        if (bl->done[b])
+            bl->dcrc[b] = mp2_crc32_more(0, bl->done[b], sizes[b]);
+    return 0;
+}
+
 /* Chunk k of an image in columns from a file, all of whose PEs [lo, hi) holds: its table
- * read, then the rest in one read (src_readv) that puts each column stored as it is straight
- * into its place (u->place) and everything else into in after the table, where bl then says;
- * *st its stored size.  1: read so; 0: not (its table does not parse: the caller reads it
- * whole and cols_decode says what is wrong); -1: a read error.  iov: room for U + 2. */
+ * read, then the rest in reads of about READ_PART bytes (fetch_part) that put each column
+ * stored as it is straight into its place (u->place), its CRC-32 worked out there, and
+ * everything else into in after the table, where bl then says; *st its stored size.  1: read
+ * so; 0: not (its table does not parse: the caller reads it whole and cols_decode says what
+ * is wrong); -1: a read error.  iov: room for U + 2; sizes: for U + 1. */
 static int cols_fetch(const psrc *s, const chunked *c, uint32_t k, uint32_t lo,
                       const pmem_units *u, uint8_t *in, col_blocks *bl, struct iovec *iov,
-                      size_t *st)
+                      uint32_t *sizes, size_t *st)
 {
+    /* a part's bytes: so many that a read costs little beside its copy, so few that they are
+     * still in the host's L2 cache when their CRC is worked out (a CRC-32 of a 24 MB chunk
+     * after it had been read in one took a fifth of the time of a 256^3 frame's image) */
+    enum { READ_PART = 256u << 10 };
     const uint64_t off = rd64(c->index + (size_t)k * MP2_PMEM2_ENTRY);
     const uint32_t n = chunk_count(c, k), c0 = k * c->cpes, units = col_units(c->bytes);
     const size_t tab = col_table(units), regs = (c->flags & MP2_PMEM_F_REGS) != 0;
@@ -824,7 +857,8 @@ static int cols_fetch(const psrc *s, const chunked *c, uint32_t k, uint32_t lo,
     if (why)
         return 0;
     bl->avail = head;
-    size_t pos = head + same, bi = 0;
+    size_t pos = head + same, bi = 0, b0 = 0, part = same;
+    uint64_t at = off + head;
     int ni = 0;
     iov_add(iov, &ni, in + head, same);
     for (uint32_t v = 0; v < units; v++) {
@@ -834,17 +868,26 @@ static int cols_fetch(const psrc *s, const chunked *c, uint32_t k, uint32_t lo,
         uint8_t *dst = in[v] == COL_RAW && u->place
                            ? u->place(u->ctx, c0 - lo, n, v * MP2_PMEM_COL, col_width(c->bytes, v))
                            : NULL;
+        sizes[bi] = sz;
         bl->done[bi] = dst;
         bl->at[bi++] = dst ? NULL : in + pos;
         iov_add(iov, &ni, dst ? dst : in + pos, sz);
         pos += dst ? 0 : sz;
+        part += sz;
+        if (part >= READ_PART) {
+            if (fetch_part(s, &at, iov, ni, bl, sizes, b0, bi) != 0)
+                return -1;
+            ni = 0;
+            part = 0;
+            b0 = bi;
+        }
     }
     if (regs) {
         bl->done[bi] = NULL;
         bl->at[bi] = in + pos;
         iov_add(iov, &ni, in + pos, rd32(in + tab + 4 * bi));
     }
-    return src_readv(s, off + head, iov, ni) == 0 ? 1 : -1;
+    return fetch_part(s, &at, iov, ni, bl, sizes, b0, bi) == 0 ? 1 : -1;
 }
 
 static void *col_job_run(void *arg)
@@ -854,10 +897,13 @@ static void *col_job_run(void *arg)
     uint8_t *in = j->s->mem ? NULL : mp2_malloc(j->c->max_stored ? j->c->max_stored : 1);
     uint8_t *cs = mp2_malloc(col_scratch(j->c));
     struct iovec *iov = j->s->mem ? NULL : mp2_malloc(((size_t)units + 2) * sizeof *iov);
-    col_blocks bl = {0, NULL, NULL};
+    col_blocks bl = {0, NULL, NULL, NULL};
+    uint32_t *sizes = NULL;
     if (!j->s->mem) {
         bl.at = mp2_malloc(((size_t)units + 1) * sizeof *bl.at);
         bl.done = mp2_malloc(((size_t)units + 1) * sizeof *bl.done);
+        bl.dcrc = mp2_malloc(((size_t)units + 1) * sizeof *bl.dcrc);
+        sizes = mp2_malloc(((size_t)units + 1) * sizeof *sizes);
     }
     pmem_units cols = *j->u;
     cols.same = NULL; /* said in the first pass */
@@ -866,7 +912,8 @@ static void *col_job_run(void *arg)
         if (!chunk_inside(j->c, k, j->lo, j->hi))
             continue; /* decoded in the first pass */
         size_t st = 0;
-        const int got = j->s->mem ? 0 : cols_fetch(j->s, j->c, k, j->lo, &cols, in, &bl, iov, &st);
+        const int got =
+            j->s->mem ? 0 : cols_fetch(j->s, j->c, k, j->lo, &cols, in, &bl, iov, sizes, &st);
         const uint8_t *src = got > 0 ? in : got == 0 ? chunk_stored(j->s, j->c, k, in, 0, &st) : NULL;
         j->unread = !src;
         if (!src || cols_decode(j->c, k, src, st, j->lo, j->hi, &cols, cs, NULL,
@@ -880,6 +927,8 @@ static void *col_job_run(void *arg)
     free(iov);
     free(bl.at);
     free(bl.done);
+    free(bl.dcrc);
+    free(sizes);
     return NULL;
 }
 

@@ -305,6 +305,12 @@ static uint64_t le64(const uint8_t *b)
     return v;
 }
 
+/* The little-endian 32-bit number at b (a column table's sizes). */
+static uint32_t le32(const uint8_t *b)
+{
+    return (uint32_t)le64((const uint8_t[8]){b[0], b[1], b[2], b[3], 0, 0, 0, 0});
+}
+
 static void make_image(mp2_pmem_image *img, uint32_t pes, uint32_t bytes, int regs)
 {
     memset(img, 0, sizeof *img);
@@ -946,7 +952,7 @@ typedef struct unit_rec {
     uint32_t bytes;
     unsigned same, cols, sunk, placed, reserved;
     unsigned ready, reserved_then, placed_then;
-    struct { uint32_t p, n, a, w; uint8_t *d; } put[64];
+    struct { uint32_t p, n, a, w; uint8_t *d; } put[128];
 } unit_rec;
 
 static void rec_same(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t *v, uint32_t w)
@@ -968,7 +974,7 @@ static void rec_col(void *ctx, uint32_t p, uint32_t n, uint32_t a, const uint8_t
 static uint8_t *rec_place(void *ctx, uint32_t p, uint32_t n, uint32_t a, uint32_t w)
 {
     unit_rec *r = ctx;
-    if (r->placed == 64)
+    if (r->placed == 128)
         return NULL;
     r->put[r->placed].p = p;
     r->put[r->placed].n = n;
@@ -1255,6 +1261,104 @@ static void test_columns_form(void **state)
     pmem_free(&a);
 }
 
+/* Chunks in columns of 32 KB, each read in several parts with each part's columns checked
+ * as it comes: units stored once and a column in LZ4 among the columns stored as they are,
+ * a last unit shorter than the rest, with registers.  The image reads back whole, through the
+ * units reader (columns placed) on one thread and three; a byte changed in a column stored
+ * as it is, in the first part of a chunk, in its middle and in its last, is said as that
+ * chunk's checksum mismatch. */
+static void test_columns_parts(void **state)
+{
+    (void)state;
+    enum { CP = 2048, CC = 1024, U = 40, CB = U * MP2_PMEM_COL + 7 };
+    mp2_pmem_image a;
+    make_image(&a, CP, CB, 1);
+    uint32_t x = 99;
+    for (uint32_t p = 0; p < CP; p++) {
+        uint8_t *r = a.data + (size_t)p * CB;
+        for (uint32_t i = 0; i < CB; i++) {
+            x ^= x << 13, x ^= x >> 17, x ^= x << 5;
+            r[i] = (uint8_t)x; /* noise: stored as it is */
+        }
+        memset(r + 5 * MP2_PMEM_COL, 0x55, MP2_PMEM_COL);          /* unit 5 stored once */
+        memset(r + 17 * MP2_PMEM_COL, (int)(p & 3), MP2_PMEM_COL); /* unit 17 in LZ4 */
+    }
+    char ppath[512], tpath[512], text[512];
+    snprintf(ppath, sizeof ppath, "%s/parts.pmem", tmpdir);
+    snprintf(tpath, sizeof tpath, "%s/parts.trace", tmpdir);
+    pmem_writer *w = pmem_writer_open(ppath, CP, CB, 1, MP2_PMEM_COLS, CC);
+    assert_non_null(w);
+    assert_int_equal(pmem_writer_put(w, 0, CP, a.data, CB, NULL, a.regs, MP2_NREGS, 1), 0);
+    assert_int_equal(pmem_writer_close(w, a.acu_regs), 0);
+    mp2_pmem_image b;
+    assert_int_equal(pmem_read(ppath, &b), 0);
+    assert_memory_equal(a.data, b.data, (size_t)CP * CB);
+    assert_memory_equal(a.regs, b.regs, (size_t)CP * MP2_NREGS * 4);
+    pmem_free(&b);
+    snprintf(text, sizeof text, ".mp2trace 1\n.pmem file=parts.pmem pes=%d bytes=%d crc32=0x%08x\n",
+             CP, CB, pmem_crc(&a));
+    test_write_text(tpath, text);
+    mp2_program p;
+    assert_int_equal(trace_load(&p, tpath), 0);
+    unit_rec r;
+    assert_int_equal(rec_read(&p, 0, CP, &r), 0);
+    assert_memory_equal(r.buf, a.data, (size_t)CP * CB);
+    assert_int_equal(r.same, 2);           /* unit 5 of each chunk */
+    assert_int_equal(r.placed, 2 * U); /* every other unit (unit 17 decoded into its place) */
+    free(r.buf);
+    trace_free(&p);
+    uint8_t *f0;
+    size_t n;
+    assert_int_equal(mp2_read_file(ppath, &f0, &n), 0);
+    /* chunk 1: its table (U + 1 kinds padded to 44, then U column sizes and the registers'
+     * size), its unit stored once, then its columns, CC x 32 bytes each (the one in LZ4, unit
+     * 17's, smaller), the last unit's CC x 7 bytes, the registers in LZ4; parts of 256 KB: 8
+     * columns */
+    const uint64_t ioff = le64(f0 + 40), c1 = le64(f0 + ioff + MP2_PMEM2_ENTRY),
+                   end = c1 + le64(f0 + ioff + MP2_PMEM2_ENTRY + 8);
+    const size_t tab = (U + 4) / 4 * 4, head = tab + 4 * (size_t)(U + 1),
+                 col0 = c1 + head + MP2_PMEM_COL;
+    assert_int_equal(f0[c1 + 5], 0);
+    assert_int_equal(f0[c1 + 17], 1);
+    assert_int_equal(f0[c1 + 0], 2);
+    assert_int_equal(f0[c1 + U], 2);
+    assert_int_equal(le32(f0 + c1 + tab + 4 * (U - 1)), CC * 7); /* the last unit's column */
+    const size_t last = end - le32(f0 + c1 + tab + 4 * U) - CC * 7;
+    /* in the first part (column 0), the second (column 10: unit 11), the last (unit U) */
+    const size_t at[] = {col0 + 100, col0 + 10 * CC * MP2_PMEM_COL + 7, last + 3000};
+    for (size_t m = 0; m < sizeof at / sizeof at[0]; m++) {
+        uint8_t *f = mp2_malloc(n);
+        memcpy(f, f0, n);
+        f[at[m]] ^= 0x10;
+        FILE *fp = fopen(ppath, "wb");
+        assert_non_null(fp);
+        fwrite(f, 1, n, fp);
+        fclose(fp);
+        free(f);
+        mp2_set_progname("tinspect");
+        mp2_capture_errors(errbuf, sizeof errbuf);
+        assert_int_equal(pmem_read(ppath, &b), -1);
+        mp2_capture_errors(NULL, 0);
+        assert_non_null(strstr(errbuf, "chunk 1 (PEs 1024..2047): checksum mismatch: data has"));
+        assert_int_equal(trace_load(&p, tpath), 0);
+        for (unsigned t = 1; t <= 3; t += 2) {
+            const pmem_units u = {NULL, NULL, none_same, NULL, none_col, NULL, t, NULL};
+            mp2_capture_errors(errbuf, sizeof errbuf);
+            assert_int_equal(rec_read(&p, 0, CP, &r), -1);
+            mp2_capture_errors(NULL, 0);
+            free(r.buf);
+            assert_non_null(strstr(errbuf, "chunk 1 (PEs 1024..2047): checksum mismatch"));
+            mp2_capture_errors(errbuf, sizeof errbuf);
+            assert_int_equal(trace_load_pmem_units(&p, 0, CP, &u), -1);
+            mp2_capture_errors(NULL, 0);
+            assert_non_null(strstr(errbuf, "chunk 1 (PEs 1024..2047): checksum mismatch"));
+        }
+        trace_free(&p);
+    }
+    free(f0);
+    pmem_free(&a);
+}
+
 /* Committed traces whose images are version 1 single streams: they load whole and by range,
  * and the range reads agree with the whole image. */
 static void test_old_images_load(void **state)
@@ -1305,6 +1409,7 @@ int main(void)
         cmocka_unit_test(test_chunked_damage),
         cmocka_unit_test(test_columns_kind_rule),
         cmocka_unit_test(test_columns_form),
+        cmocka_unit_test(test_columns_parts),
         cmocka_unit_test(test_old_images_load),
     };
     return cmocka_run_group_tests_name("trace", tests, setup, teardown);
