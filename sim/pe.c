@@ -56,6 +56,20 @@ void pe_init(mp2_pe *pe, const mp2_machine *m)
     pe_init_range(pe, m, 0, m->pes);
 }
 
+/* The per-PE arrays and the unit table of pe (units and pes set), zeros (mp2_zblock_take:
+ * counted first, then handed out); the enable stack last, so that the huge pages only its
+ * deeper levels lie in stay unbacked until a program goes that deep. */
+static void pe_layout(mp2_pe *pe, mp2_zblock *z)
+{
+    const uint32_t pes = pe->pes;
+    pe->shadow = mp2_zblock_take(z, (size_t)pe->units * MP2_UNIT + 1, 1);
+    pe->unit = mp2_zblock_take(z, (size_t)pe->units + 1, sizeof *pe->unit);
+    pe->active = mp2_zblock_take(z, pes, 1);
+    pe->mask = mp2_zblock_take(z, pes, sizeof *pe->mask);
+    pe->hw = mp2_zblock_take(z, pes, sizeof *pe->hw);
+    pe->saved = mp2_zblock_take(z, (size_t)MP2_ENABLE_DEPTH * pes, sizeof *pe->saved);
+}
+
 void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t base, uint32_t pes)
 {
     memset(pe, 0, sizeof *pe);
@@ -68,19 +82,15 @@ void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t base, uint32_t pes
     pe->units = (m->pmem_bytes + MP2_UNIT - 1) / MP2_UNIT;
     /* address space for every unit's slab, backed only where a materialised unit is written */
     pe->arena = mp2_zalloc((size_t)pe->units * pes * MP2_UNIT);
-    pe->shadow = mp2_calloc((size_t)pe->units * MP2_UNIT + 1, 1);
-    pe->unit = mp2_malloc(((size_t)pe->units + 1) * sizeof *pe->unit);
+    pe_layout(pe, &pe->zb); /* counted */
+    mp2_zblock_alloc(&pe->zb);
+    pe_layout(pe, &pe->zb);
     for (uint32_t u = 0; u < pe->units; u++) {
         pe->unit[u].base = pe->shadow + (size_t)u * MP2_UNIT;
         pe->unit[u].stride = 0;
     }
-    pe->active = mp2_malloc(pes);
-    pe->mask = mp2_malloc((size_t)pes * sizeof *pe->mask);
     for (uint32_t p = 0; p < pes; p++)
         pe->mask[p] = 0xffffffffu;
-    /* calloc: levels never pushed are never backed by host memory */
-    pe->saved = mp2_calloc((size_t)MP2_ENABLE_DEPTH * pes, sizeof *pe->saved);
-    pe->hw = mp2_calloc(pes, sizeof *pe->hw);
     pe_update_mask(pe);
 }
 
@@ -94,12 +104,7 @@ void pe_free(mp2_pe *pe)
 {
     mp2_zfree(pe->reg, (size_t)MP2_NREGS * pe->pes * sizeof *pe->reg);
     mp2_zfree(pe->arena, (size_t)pe->units * pe->pes * MP2_UNIT);
-    free(pe->unit);
-    free(pe->shadow);
-    free(pe->active);
-    free(pe->mask);
-    free(pe->saved);
-    free(pe->hw);
+    mp2_zblock_free(&pe->zb);
     memset(pe, 0, sizeof *pe);
 }
 

@@ -90,6 +90,8 @@ struct rtr_arb {
         uint64_t hash, rounds, conflicts;
     } pat[RTR_PATTERNS];
     uint32_t pnext;             /* the slot the next new pattern replaces */
+    uint32_t *keys;             /* room for their keys, RTR_PATTERNS x PEs */
+    mp2_zblock zb;              /* every array above */
 };
 
 void rtr_free_scratch(mp2_net *n)
@@ -97,38 +99,46 @@ void rtr_free_scratch(mp2_net *n)
     struct rtr_arb *a = n->arb;
     if (!a)
         return;
-    free(a->qcur);
-    free(a->qend);
-    free(a->rentry);
-    free(a->dstart);
-    free(a->dcur);
-    free(a->lastq);
-    free(a->esrc);
-    free(a->ecnt);
-    free(a->enxt);
-    free(a->dlist);
-    free(a->heap);
-    free(a->cand);
-    free(a->tcnt);
-    free(a->tstart);
-    free(a->byt);
-    free(a->slist);
-    free(a->mlist);
-    free(a->order);
-    free(a->won);
-    free(a->wlist);
-    free(a->pdest);
-    free(a->paddr);
-    free(a->pact);
-    free(a->lv);
-    free(a->pmask);
-    free(a->taken);
-    free(a->claimed);
-    free(a->mkey);
-    for (unsigned i = 0; i < RTR_PATTERNS; i++)
-        free(a->pat[i].key);
+    mp2_zblock_free(&a->zb);
     free(a);
     n->arb = NULL;
+}
+
+/* The arrays of a, zeros (mp2_zblock_take: counted first, then handed out). */
+static void arb_layout(struct rtr_arb *a, uint32_t pes, uint32_t nports)
+{
+    mp2_zblock *z = &a->zb;
+#define TAKE(f, count) (a->f = mp2_zblock_take(z, (count), sizeof *a->f))
+    TAKE(qcur, nports);
+    TAKE(qend, nports);
+    TAKE(rentry, pes);
+    TAKE(dstart, (size_t)nports + 1);
+    TAKE(dcur, nports);
+    TAKE(lastq, nports);
+    TAKE(esrc, pes);
+    TAKE(ecnt, pes);
+    TAKE(enxt, (size_t)pes + 1);
+    TAKE(dlist, nports);
+    TAKE(heap, nports);
+    TAKE(cand, nports);
+    TAKE(tcnt, pes);
+    TAKE(tstart, pes);
+    TAKE(byt, pes);
+    TAKE(slist, pes);
+    TAKE(mlist, pes);
+    TAKE(order, pes);
+    TAKE(won, pes);
+    TAKE(wlist, pes);
+    TAKE(pdest, pes);
+    TAKE(paddr, pes);
+    TAKE(pact, pes);
+    TAKE(lv, nports);
+    TAKE(pmask, nports);
+    TAKE(taken, nports);
+    TAKE(claimed, (size_t)nports * RTR_WORDS);
+    TAKE(mkey, pes);
+    TAKE(keys, (size_t)RTR_PATTERNS * pes);
+#undef TAKE
 }
 
 static struct rtr_arb *arb_get(mp2_net *n, uint32_t nports)
@@ -137,36 +147,11 @@ static struct rtr_arb *arb_get(mp2_net *n, uint32_t nports)
         return n->arb;
     uint32_t pes = n->m->pes;
     struct rtr_arb *a = mp2_calloc(1, sizeof *a);
-    a->qcur = mp2_calloc(nports, sizeof *a->qcur);
-    a->qend = mp2_calloc(nports, sizeof *a->qend);
-    a->rentry = mp2_calloc(pes, sizeof *a->rentry);
-    a->dstart = mp2_calloc((size_t)nports + 1, sizeof *a->dstart);
-    a->dcur = mp2_calloc(nports, sizeof *a->dcur);
-    a->lastq = mp2_calloc(nports, sizeof *a->lastq);
-    a->esrc = mp2_calloc(pes, sizeof *a->esrc);
-    a->ecnt = mp2_calloc(pes, sizeof *a->ecnt);
-    a->enxt = mp2_calloc((size_t)pes + 1, sizeof *a->enxt);
-    a->dlist = mp2_calloc(nports, sizeof *a->dlist);
-    a->heap = mp2_calloc(nports, sizeof *a->heap);
-    a->cand = mp2_calloc(nports, sizeof *a->cand);
-    a->tcnt = mp2_calloc(pes, sizeof *a->tcnt);
-    a->tstart = mp2_calloc(pes, sizeof *a->tstart);
-    a->byt = mp2_calloc(pes, sizeof *a->byt);
-    a->slist = mp2_calloc(pes, sizeof *a->slist);
-    a->mlist = mp2_calloc(pes, sizeof *a->mlist);
-    a->order = mp2_calloc(pes, sizeof *a->order);
-    a->won = mp2_malloc(pes);
+    arb_layout(a, pes, nports); /* counted */
+    mp2_zblock_alloc(&a->zb);
+    arb_layout(a, pes, nports);
     memset(a->won, 0xf, pes);
-    a->wlist = mp2_calloc(pes, sizeof *a->wlist);
-    a->pdest = mp2_calloc(pes, sizeof *a->pdest);
-    a->paddr = mp2_calloc(pes, sizeof *a->paddr);
-    a->pact = mp2_calloc(pes, sizeof *a->pact);
-    a->lv = mp2_calloc(nports, sizeof *a->lv);
-    a->pmask = mp2_calloc(nports, sizeof *a->pmask);
-    a->taken = mp2_calloc(nports, sizeof *a->taken);
-    a->claimed = mp2_calloc((size_t)nports * RTR_WORDS, sizeof *a->claimed);
     a->words = 1;
-    a->mkey = mp2_calloc(pes, sizeof *a->mkey);
     n->arb = a;
     return a;
 }
@@ -690,7 +675,7 @@ static void memo_arbitrate(mp2_net *n)
     struct rtr_pattern *e = &a->pat[a->pnext];
     a->pnext = (a->pnext + 1) % RTR_PATTERNS;
     if (!e->key)
-        e->key = mp2_malloc((size_t)pes * sizeof *e->key);
+        e->key = a->keys + (size_t)(e - a->pat) * pes;
     memcpy(e->key, a->mkey, (size_t)pes * sizeof *e->key);
     e->hash = h;
     e->rounds = a->mrounds;

@@ -209,6 +209,39 @@ void mp2_zfree(void *p, size_t n)
         munmap(p, huge_round(n));
 }
 
+void *mp2_zblock_take(mp2_zblock *z, size_t n, size_t size)
+{
+    const size_t bytes = (n * size + 63) & ~(size_t)63;
+    void *p = z->base ? z->base + z->used : NULL;
+    z->used += bytes;
+    MP2_ASSERT(!z->base || z->used <= z->size); /* the same takes as when counted */
+    return p;
+}
+
+void mp2_zblock_alloc(mp2_zblock *z)
+{
+    /* from 256 KB on, whole huge pages: zeroing one (about 120 us here) costs less than
+     * faulting in 64 small ones; below that a block of its own size */
+    enum { ZBLOCK_HUGE = 256u << 10 };
+    MP2_ASSERT(!z->base);
+    z->size = z->used >= ZBLOCK_HUGE ? huge_round(z->used) : z->used ? z->used : 64;
+    if (z->size >= HUGE_PAGE) {
+        z->base = mp2_zalloc(z->size);
+    } else { /* on a 64-byte boundary too (mp2_zfree frees it as it would calloc's) */
+        z->base = aligned_alloc(64, z->size);
+        if (!z->base)
+            out_of_memory(z->size);
+        memset(z->base, 0, z->size);
+    }
+    z->used = 0;
+}
+
+void mp2_zblock_free(mp2_zblock *z)
+{
+    mp2_zfree(z->base, z->size);
+    memset(z, 0, sizeof *z);
+}
+
 void *mp2_realloc(void *p, size_t n)
 {
     void *q = realloc(p, n ? n : 1);

@@ -20,28 +20,40 @@
 static const int dir_dx[MP2_NDIRS] = {0, 1, 1, 1, 0, -1, -1, -1};
 static const int dir_dy[MP2_NDIRS] = {-1, -1, 0, 1, 1, 1, 0, -1};
 
+/* The arrays of n, zeros (mp2_zblock_take: counted first, then handed out). */
+static void net_layout(mp2_net *n, uint32_t ports)
+{
+    mp2_zblock *z = &n->zb;
+    const uint32_t pes = n->m->pes;
+#define TAKE(f, count) (n->f = mp2_zblock_take(z, (count), sizeof *n->f))
+    TAKE(tmp, pes);
+    TAKE(tmp2, pes);
+    TAKE(mark, pes);
+    TAKE(queue, pes);
+    TAKE(qhead, ports);
+    TAKE(port_busy, ports);
+    TAKE(port, pes);
+    TAKE(hslot, n->hsize);
+    TAKE(fbuf, pes);
+    TAKE(fhave, pes);
+#undef TAKE
+}
+
 mp2_net *net_new(const mp2_machine *m)
 {
     mp2_net *n = mp2_calloc(1, sizeof *n);
     uint32_t ports = (m->pes / (m->cluster_x * m->cluster_y));
     n->m = m;
-    n->tmp = mp2_calloc(m->pes, sizeof *n->tmp);
-    n->tmp2 = mp2_calloc(m->pes, sizeof *n->tmp2);
-    n->mark = mp2_calloc(m->pes, sizeof *n->mark);
-    n->queue = mp2_calloc(m->pes, sizeof *n->queue);
-    n->qhead = mp2_calloc(ports, sizeof *n->qhead);
-    n->port_busy = mp2_calloc(ports, sizeof *n->port_busy);
-    n->port = mp2_malloc(m->pes * sizeof *n->port);
+    n->hsize = 1;
+    while (n->hsize < 4 * (uint64_t)m->pes)
+        n->hsize <<= 1;
+    net_layout(n, ports); /* counted */
+    mp2_zblock_alloc(&n->zb);
+    net_layout(n, ports);
     for (uint32_t p = 0; p < m->pes; p++) {
         uint32_t x = p % m->nxproc, y = p / m->nxproc;
         n->port[p] = (y / m->cluster_y) * (m->nxproc / m->cluster_x) + x / m->cluster_x;
     }
-    n->hsize = 1;
-    while (n->hsize < 4 * (uint64_t)m->pes)
-        n->hsize <<= 1;
-    n->hslot = mp2_calloc(n->hsize, sizeof *n->hslot);
-    n->fbuf = mp2_calloc(m->pes, sizeof *n->fbuf);
-    n->fhave = mp2_calloc(m->pes, sizeof *n->fhave);
     n->threads = 1;
     return n;
 }
@@ -58,16 +70,7 @@ void net_free(mp2_net *n)
 {
     if (!n)
         return;
-    free(n->tmp);
-    free(n->tmp2);
-    free(n->mark);
-    free(n->queue);
-    free(n->qhead);
-    free(n->port_busy);
-    free(n->port);
-    free(n->hslot);
-    free(n->fbuf);
-    free(n->fhave);
+    mp2_zblock_free(&n->zb);
     rtr_free_scratch(n);
     free(n);
 }

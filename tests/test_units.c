@@ -550,6 +550,60 @@ static void test_zalloc(void **state)
     mp2_zfree(NULL, huge);
 }
 
+/* mp2_zblock: the takes counted (NULL, nothing mapped), then the same takes handed out one
+ * after another on 64-byte boundaries, zeroed, within the block and not overlapping; a block
+ * of 256 KB or more is whole huge pages on a huge-page boundary, a smaller one its own size;
+ * after it is freed it counts afresh. */
+static void test_zblock(void **state)
+{
+    (void)state;
+    const size_t huge = (size_t)2 << 20;
+    static const size_t counts[][4] = {{1, 3, 100, 7}, {16384, 16385, 65536, 1}, {0, 5, 0, 2}};
+    static const size_t sizes[4] = {4, 8, 1, 16};
+    for (size_t c = 0; c < sizeof counts / sizeof *counts; c++) {
+        mp2_zblock z = {NULL, 0, 0};
+        size_t want = 0;
+        for (int pass = 0; pass < 2; pass++) {
+            uint8_t *got[4];
+            for (int i = 0; i < 4; i++) {
+                got[i] = mp2_zblock_take(&z, counts[c][i], sizes[i]);
+                if (pass == 0)
+                    assert_null(got[i]);
+            }
+            if (pass == 0) {
+                want = z.used;
+                assert_int_equal(want % 64, 0);
+                mp2_zblock_alloc(&z);
+                assert_non_null(z.base);
+                assert_int_equal(z.used, 0);
+                assert_int_equal(z.size, want >= (256u << 10) ? (want + huge - 1) / huge * huge
+                                                               : want ? want : 64);
+                if (want >= (256u << 10))
+                    assert_int_equal((uintptr_t)z.base % huge, 0);
+                continue;
+            }
+            assert_int_equal(z.used, want);
+            for (int i = 0; i < 4; i++) {
+                const size_t n = counts[c][i] * sizes[i];
+                assert_int_equal((uintptr_t)got[i] % 64, 0);
+                assert_true(got[i] >= z.base && got[i] + n <= z.base + z.size);
+                if (i > 0)
+                    assert_true(got[i] >= got[i - 1] + counts[c][i - 1] * sizes[i - 1]);
+                size_t nonzero = 0;
+                for (size_t k = 0; k < n; k++)
+                    nonzero += got[i][k] != 0;
+                assert_int_equal(nonzero, 0);
+                memset(got[i], 0xa5, n);
+            }
+        }
+        mp2_zblock_free(&z);
+        assert_null(z.base);
+        assert_int_equal(z.used, 0);
+        assert_null(mp2_zblock_take(&z, 10, 4));
+        assert_int_equal(z.used, 64);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -563,6 +617,7 @@ int main(void)
         cmocka_unit_test(test_image_columns),
         cmocka_unit_test(test_router_store_uniform),
         cmocka_unit_test(test_zalloc),
+        cmocka_unit_test(test_zblock),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -64,7 +64,9 @@ if [ -f data/brain.256x256x109 ]; then
     for n in 128 256; do
         for a in wz wt wto; do
             p="$FRAMES/mrbrain${n}_$a"
-            [ -f "$p.trace" ] && [ -f "$p.pmem" ] && { traces+=("$p.trace"); continue; }
+            # kept from an earlier run unless this pwarp is newer (an image's form may change)
+            [ -f "$p.trace" ] && [ -f "$p.pmem" ] && [ ! "$p.pmem" -ot "$BIN/pwarp" ] &&
+                { traces+=("$p.trace"); continue; }
             extra=()
             [ $a = wto ] && extra=(--threshold 10 --lb static)
             echo "bench: generating $p (pwarp --volume mrbrain --size $n --alg $a ${extra[*]})" >&2

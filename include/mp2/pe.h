@@ -8,6 +8,7 @@
 
 #include "mp2/isa.h"
 #include "mp2/machine.h"
+#include "mp2/util.h"
 
 /* The enable stack is MP2_ENABLE_DEPTH levels deep: one saved mask column per level. */
 enum { MP2_ENABLE_DEPTH = 64 };
@@ -50,6 +51,7 @@ typedef struct mp2_pe {
     uint32_t depth;        /* enable-stack depth (the same on every PE) */
     uint32_t nactive;      /* PEs with E set */
     uint32_t *hw;          /* PMEM high-water mark per PE: 1 + highest byte touched, 0 if none */
+    mp2_zblock zb;         /* shadow, unit, active, mask, hw and saved */
     uint64_t div_by_zero;  /* integer divisions by zero in active PEs */
 } mp2_pe;
 
