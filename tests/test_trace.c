@@ -896,10 +896,7 @@ static void test_chunked_damage(void **state)
                 f[24] ^= 1;
                 what = "corrupt header (header checksum mismatch)";
             }
-            FILE *fp = fopen(ppath, "wb");
-            assert_non_null(fp);
-            fwrite(f, 1, n, fp);
-            fclose(fp);
+            test_write_bytes(ppath, f, n);
             free(f);
             write_ck_trace(tpath, name, crc);
             mp2_program p;
@@ -1224,10 +1221,7 @@ static void test_columns_form(void **state)
                 f[e3 - 3] ^= 0x40;
             whole = units = m == 4 ? "chunk 10 (PEs 80..87): " : "chunk 3 (PEs 24..31): ";
         }
-        FILE *fp = fopen(ppath, "wb");
-        assert_non_null(fp);
-        fwrite(f, 1, n, fp);
-        fclose(fp);
+        test_write_bytes(ppath, f, n);
         free(f);
         char want[1400];
         mp2_set_progname("tinspect");
@@ -1330,10 +1324,7 @@ static void test_columns_parts(void **state)
         uint8_t *f = mp2_malloc(n);
         memcpy(f, f0, n);
         f[at[m]] ^= 0x10;
-        FILE *fp = fopen(ppath, "wb");
-        assert_non_null(fp);
-        fwrite(f, 1, n, fp);
-        fclose(fp);
+        test_write_bytes(ppath, f, n);
         free(f);
         mp2_set_progname("tinspect");
         mp2_capture_errors(errbuf, sizeof errbuf);

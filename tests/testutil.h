@@ -92,13 +92,19 @@ static inline uint32_t test_rand(uint32_t *x)
     return *x;
 }
 
+/* Write n bytes to path (the test fails if it cannot). */
+static inline void test_write_bytes(const char *path, const void *data, size_t n)
+{
+    FILE *fp = fopen(path, "wb");
+    assert_non_null(fp);
+    assert_int_equal(fwrite(data, 1, n, fp), n);
+    assert_int_equal(fclose(fp), 0);
+}
+
 /* Write text to path (the test fails if it cannot). */
 static inline void test_write_text(const char *path, const char *text)
 {
-    FILE *fp = fopen(path, "w");
-    assert_non_null(fp);
-    fputs(text, fp);
-    fclose(fp);
+    test_write_bytes(path, text, strlen(text));
 }
 
 #endif
