@@ -538,7 +538,7 @@ static int cols_decode(const chunked *c, uint32_t k, const uint8_t *src, size_t 
     /* a column read into place: its CRC-32 appended to crc's (zlib's operator, for the
      * columns' two lengths: every unit's but the last, and the last's) */
     uLong op_len = 0, op_last = 0;
-    if (bl) {
+    if (bl && units) {
         op_len = crc32_combine_gen((z_off_t)((size_t)n * MP2_PMEM_COL));
         op_last = crc32_combine_gen((z_off_t)((size_t)n * col_width(c->bytes, units - 1)));
     }
