@@ -25,7 +25,7 @@ struct mp2_net {
     struct rtr_arb *arb;  /* router arbitration scratch (router.c), made on first use */
     float *fbuf;          /* reductions: f32 tree */
     uint8_t *fhave;
-    mp2_zblock zb;        /* the arrays above, but arb */
+    mp2_zblock zb;        /* the arrays above, but hslot and arb */
     /* host threads (net_set_workers): the router's data movement runs on them */
     void (*run)(void *ctx, mp2_task_fn *fn, void *arg);
     void *run_ctx;

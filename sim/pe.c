@@ -57,8 +57,7 @@ void pe_init(mp2_pe *pe, const mp2_machine *m)
 }
 
 /* The per-PE arrays and the unit table of pe (units and pes set), zeros (mp2_zblock_take:
- * counted first, then handed out); the enable stack last, so that the huge pages only its
- * deeper levels lie in stay unbacked until a program goes that deep. */
+ * counted first, then handed out). */
 static void pe_layout(mp2_pe *pe, mp2_zblock *z)
 {
     const uint32_t pes = pe->pes;
@@ -67,7 +66,6 @@ static void pe_layout(mp2_pe *pe, mp2_zblock *z)
     pe->active = mp2_zblock_take(z, pes, 1);
     pe->mask = mp2_zblock_take(z, pes, sizeof *pe->mask);
     pe->hw = mp2_zblock_take(z, pes, sizeof *pe->hw);
-    pe->saved = mp2_zblock_take(z, (size_t)MP2_ENABLE_DEPTH * pes, sizeof *pe->saved);
 }
 
 void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t base, uint32_t pes)
@@ -91,6 +89,8 @@ void pe_init_range(mp2_pe *pe, const mp2_machine *m, uint32_t base, uint32_t pes
     }
     for (uint32_t p = 0; p < pes; p++)
         pe->mask[p] = 0xffffffffu;
+    /* calloc: levels never pushed are never backed by host memory */
+    pe->saved = mp2_calloc((size_t)MP2_ENABLE_DEPTH * pes, sizeof *pe->saved);
     pe_update_mask(pe);
 }
 
@@ -105,6 +105,7 @@ void pe_free(mp2_pe *pe)
     mp2_zfree(pe->reg, (size_t)MP2_NREGS * pe->pes * sizeof *pe->reg);
     mp2_zfree(pe->arena, (size_t)pe->units * pe->pes * MP2_UNIT);
     mp2_zblock_free(&pe->zb);
+    free(pe->saved);
     memset(pe, 0, sizeof *pe);
 }
 

@@ -220,25 +220,29 @@ void *mp2_zblock_take(mp2_zblock *z, size_t n, size_t size)
 
 void mp2_zblock_alloc(mp2_zblock *z)
 {
-    /* from 256 KB on, whole huge pages: zeroing one (about 120 us here) costs less than
-     * faulting in 64 small ones; below that a block of its own size */
-    enum { ZBLOCK_HUGE = 256u << 10 };
+    /* small pages, as many as the arrays fill, all backed in one call: 0.5-0.8 us a page on
+     * this host against a fault of 8 us at each one's first touch, and no more memory than
+     * the arrays hold (a huge page would back 2 MB for a few hundred KB) */
     MP2_ASSERT(!z->base);
-    z->size = z->used >= ZBLOCK_HUGE ? huge_round(z->used) : z->used ? z->used : 64;
-    if (z->size >= HUGE_PAGE) {
-        z->base = mp2_zalloc(z->size);
-    } else { /* on a 64-byte boundary too (mp2_zfree frees it as it would calloc's) */
-        z->base = aligned_alloc(64, z->size);
-        if (!z->base)
-            out_of_memory(z->size);
-        memset(z->base, 0, z->size);
-    }
+    const size_t page = 4096;
+    z->size = ((z->used ? z->used : 64) + page - 1) / page * page;
+    void *m = mmap(NULL, z->size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (m == MAP_FAILED)
+        out_of_memory(z->size);
+#ifdef MADV_NOHUGEPAGE
+    madvise(m, z->size, MADV_NOHUGEPAGE); /* advice only, as in mp2_zalloc */
+#endif
+#ifdef MADV_POPULATE_WRITE
+    madvise(m, z->size, MADV_POPULATE_WRITE); /* advice only: else backed as first touched */
+#endif
+    z->base = m;
     z->used = 0;
 }
 
 void mp2_zblock_free(mp2_zblock *z)
 {
-    mp2_zfree(z->base, z->size);
+    if (z->base)
+        munmap(z->base, z->size);
     memset(z, 0, sizeof *z);
 }
 

@@ -33,7 +33,6 @@ static void net_layout(mp2_net *n, uint32_t ports)
     TAKE(qhead, ports);
     TAKE(port_busy, ports);
     TAKE(port, pes);
-    TAKE(hslot, n->hsize);
     TAKE(fbuf, pes);
     TAKE(fhave, pes);
 #undef TAKE
@@ -50,6 +49,7 @@ mp2_net *net_new(const mp2_machine *m)
     net_layout(n, ports); /* counted */
     mp2_zblock_alloc(&n->zb);
     net_layout(n, ports);
+    n->hslot = mp2_calloc(n->hsize, sizeof *n->hslot); /* backed where the stores' set is used */
     for (uint32_t p = 0; p < m->pes; p++) {
         uint32_t x = p % m->nxproc, y = p / m->nxproc;
         n->port[p] = (y / m->cluster_y) * (m->nxproc / m->cluster_x) + x / m->cluster_x;
@@ -71,6 +71,7 @@ void net_free(mp2_net *n)
     if (!n)
         return;
     mp2_zblock_free(&n->zb);
+    free(n->hslot);
     rtr_free_scratch(n);
     free(n);
 }

@@ -551,13 +551,12 @@ static void test_zalloc(void **state)
 }
 
 /* mp2_zblock: the takes counted (NULL, nothing mapped), then the same takes handed out one
- * after another on 64-byte boundaries, zeroed, within the block and not overlapping; a block
- * of 256 KB or more is whole huge pages on a huge-page boundary, a smaller one its own size;
- * after it is freed it counts afresh. */
+ * after another on 64-byte boundaries, zeroed, within the block and not overlapping; the
+ * block is whole 4 KB pages, no more than the takes need; after it is freed it counts
+ * afresh. */
 static void test_zblock(void **state)
 {
     (void)state;
-    const size_t huge = (size_t)2 << 20;
     static const size_t counts[][4] = {{1, 3, 100, 7}, {16384, 16385, 65536, 1}, {0, 5, 0, 2}};
     static const size_t sizes[4] = {4, 8, 1, 16};
     for (size_t c = 0; c < sizeof counts / sizeof *counts; c++) {
@@ -576,10 +575,8 @@ static void test_zblock(void **state)
                 mp2_zblock_alloc(&z);
                 assert_non_null(z.base);
                 assert_int_equal(z.used, 0);
-                assert_int_equal(z.size, want >= (256u << 10) ? (want + huge - 1) / huge * huge
-                                                               : want ? want : 64);
-                if (want >= (256u << 10))
-                    assert_int_equal((uintptr_t)z.base % huge, 0);
+                assert_int_equal(z.size, ((want ? want : 64) + 4095) / 4096 * 4096);
+                assert_int_equal((uintptr_t)z.base % 4096, 0);
                 continue;
             }
             assert_int_equal(z.used, want);

@@ -51,7 +51,7 @@ typedef struct mp2_pe {
     uint32_t depth;        /* enable-stack depth (the same on every PE) */
     uint32_t nactive;      /* PEs with E set */
     uint32_t *hw;          /* PMEM high-water mark per PE: 1 + highest byte touched, 0 if none */
-    mp2_zblock zb;         /* shadow, unit, active, mask, hw and saved */
+    mp2_zblock zb;         /* shadow, unit, active, mask and hw */
     uint64_t div_by_zero;  /* integer divisions by zero in active PEs */
 } mp2_pe;
 

@@ -58,13 +58,13 @@ enum { MP2_PARTS_MAX = 16 };
 void mp2_run_parts(void *(*fn)(void *), void *parts, size_t stride, unsigned n);
 void mp2_zfree(void *p, size_t n);
 
-/* Many zeroed arrays of one structure made once and freed whole (the router's and the
- * networks' scratch, the PE array's masks), carved from one mp2_zalloc block, so that first
- * touching them costs a fault per huge page rather than one per small page (8 us each on a
- * host whose page tables its hypervisor keeps).  Lay the arrays out twice: with a fresh
- * mp2_zblock (base NULL) mp2_zblock_take only counts and returns NULL; mp2_zblock_alloc then
- * maps what was counted and rewinds, and the same takes again hand out the arrays, each on a
- * 64-byte boundary. */
+/* Many zeroed arrays of one structure made once and freed whole, each of them used all
+ * over (the router's and the networks' scratch, the PE array's masks), carved from one block
+ * of small pages that is backed in one call when it is made, so that first touching them
+ * costs no fault per page (8 us each on a host whose page tables its hypervisor keeps).  Lay
+ * the arrays out twice: with a fresh mp2_zblock (base NULL) mp2_zblock_take only counts and
+ * returns NULL; mp2_zblock_alloc then maps what was counted (whole 4 KB pages) and rewinds,
+ * and the same takes again hand out the arrays, each on a 64-byte boundary. */
 typedef struct mp2_zblock {
     uint8_t *base;
     size_t size, used;
